@@ -25,9 +25,9 @@ import torch
 import torch.nn.functional as F
 
 import pbga_torch as pb
-from pbga_torch import selection
-from pbga_torch.express import memory_errors
-from pbga_torch.variation import reproduce
+from pbga_torch.core import selection
+from pbga_torch.core.express import memory_errors
+from pbga_torch.core.variation import reproduce
 
 ARCH = pb.Architecture(n_inputs=6, hidden=(8, 8), n_outputs=4)
 MEMORY = 200

@@ -4,10 +4,10 @@ prequential one-step error on the real wall-following log, mean and 95% CI over 
     python -m benchmarks.replay_study                          # 5 seeds -> benchmarks/results/replay_study/
     python -m benchmarks.replay_study --seeds 3 --set task.stride=1 task.pairs=1090 --out /tmp/replay
 
-Each seed is one ``pbga_torch.replay.run`` into ``OUT/seed_K/`` (its figure, table and
+Each seed is one ``pbga task=replay seed=K`` run into ``OUT/seed_K/`` (its figure, table and
 TensorBoard events); the seed changes the PBGA, fixed-topology GA and MLP runs, not the
-stream, so persistence and least squares are the same in every seed. ``--set`` overrides
-settings of the task node by their dotted keys, as on the ``pbga`` command line.
+stream, so persistence and least squares are the same in every seed. ``--set`` takes
+overrides as on the ``pbga`` command line (``task.stride=1``, ``pbga.population=50``).
 """
 
 from __future__ import annotations
@@ -17,9 +17,7 @@ import shutil
 from pathlib import Path
 from typing import Any
 
-import yaml
 from matplotlib.figure import Figure
-from omegaconf import OmegaConf
 
 from benchmarks.study_report import (
     ci_cell,
@@ -29,24 +27,20 @@ from benchmarks.study_report import (
     publish,
     study_parser,
 )
-from pbga_torch import replay
-from pbga_torch.streams import REPO_ROOT
-
-CONFIG = REPO_ROOT / "configs" / "task" / "replay.yaml"
+from pbga_torch.tasks import replay
+from pbga_torch.tasks.app import compose_config
+from pbga_torch.tracking.tensorboard import TensorBoardLogger
 
 
 def study(seeds: int, overrides: list[str], out: Path) -> dict[str, Any]:
     """Run the replay once per seed; returns the settings and every seed's summary."""
     runs = []
     for seed in range(seeds):
-        cfg = OmegaConf.create({"task": OmegaConf.load(CONFIG)})
-        for override in overrides:
-            key, _, value = override.partition("=")
-            if not key.startswith("task.") or not value:
-                raise ValueError(f"--set takes task.KEY=VALUE, got {override!r}")
-            OmegaConf.update(cfg, key, yaml.safe_load(value))
-        cfg.task.seed = seed
-        runs.append(replay.run(cfg, out / f"seed_{seed}"))
+        settings = replay.settings(compose_config(["task=replay", f"seed={seed}", "progress=none", *overrides]))
+        folder = out / f"seed_{seed}"
+        folder.mkdir(parents=True, exist_ok=True)
+        with TensorBoardLogger(folder / "tensorboard") as logger:
+            runs.append(replay.run(settings, logger, folder))
         print(f"seed {seed}: " + ", ".join(f"{k} {v['mean']:.5f}" for k, v in runs[-1]["error"].items()))
     return {"overrides": overrides, "seeds": seeds, "runs": runs}
 
@@ -100,7 +94,7 @@ def errors_figure(results: dict[str, Any]) -> Figure:
 def main(argv: list[str] | None = None) -> list[Path]:
     parser = study_parser(__doc__, "replay_study")
     parser.add_argument("--seeds", type=int, default=5)
-    parser.add_argument("--set", nargs="*", default=[], metavar="task.KEY=VALUE")
+    parser.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE")
     args = parse_study_args(parser, argv)
     if args.seeds < 1:
         parser.error(f"--seeds must be an integer >= 1, got {args.seeds}")

@@ -45,7 +45,7 @@ from benchmarks.study_report import (
     publish,
     study_parser,
 )
-from pbga_torch.genome import pattern_name
+from pbga_torch.core.genome import pattern_name
 
 METHODS = ("per_output", "single_objective")
 OUTPUTS = ("product(x0,x1)", "sine(x2,x3)", "bump(x4,x5)")

@@ -15,6 +15,8 @@ from typing import Any
 import torch
 from matplotlib.figure import Figure
 
+from pbga_torch.core.checks import Integer
+
 #: Student's t quantile t_{0.975, df} for df = 1..30; beyond, the normal 1.96 is within 2%.
 T_975 = (12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228,
          2.201, 2.179, 2.160, 2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086,
@@ -44,9 +46,7 @@ def parse_study_args(parser: argparse.ArgumentParser, argv: list[str] | None) ->
 def check_minimums(settings: object, minimums: dict[str, int]) -> None:
     """Raise ValueError naming the option when a setting is not an integer >= its minimum."""
     for name, low in minimums.items():
-        value = getattr(settings, name)
-        if not isinstance(value, int) or isinstance(value, bool) or value < low:
-            raise ValueError(f"--{name} must be an integer >= {low}, got {value!r}")
+        Integer(low=low).check(f"--{name}", getattr(settings, name))
 
 
 def publish(out: Path, name: str, results: dict[str, Any],

@@ -2,24 +2,44 @@
 
     import pbga_torch as pb
     engine = pb.PBGA(pb.Architecture(n_inputs=6, hidden=(8, 8), n_outputs=4), pb.PBGAConfig(population=400))
+
+Importing the package loads the engine (:mod:`pbga_torch.core`) and torch only. The
+applications are subpackages imported on demand: :mod:`pbga_torch.mdb` (the Multilevel
+Darwinist Brain), :mod:`pbga_torch.envs` (MuJoCo robots), :mod:`pbga_torch.data` (logged
+robot runs), :mod:`pbga_torch.tracking` (TensorBoard and figures) and
+:mod:`pbga_torch.tasks` (the ``pbga`` Hydra application).
 """
 
-from pbga_torch.config import PBGAConfig
-from pbga_torch.engine import PBGA, FitnessFunction, GenerationStats
-from pbga_torch.express import Phenotype
-from pbga_torch.genome import Architecture, Population
-from pbga_torch.memory import ShortTermMemory
-from pbga_torch.world_model import ModuleNetwork, WorldModel
+from importlib.metadata import PackageNotFoundError, version
+
+from pbga_torch.core import (
+    PBGA,
+    Architecture,
+    FitnessFunction,
+    GenerationStats,
+    ModuleNetwork,
+    PBGAConfig,
+    Phenotype,
+    Population,
+    ShortTermMemory,
+    WorldModel,
+)
+
+try:
+    __version__ = version("pbga_torch")
+except PackageNotFoundError:  # run from a source tree that is not installed
+    __version__ = "0+unknown"
 
 __all__ = [
+    "PBGA",
     "Architecture",
     "FitnessFunction",
     "GenerationStats",
     "ModuleNetwork",
-    "PBGA",
     "PBGAConfig",
     "Phenotype",
     "Population",
     "ShortTermMemory",
     "WorldModel",
+    "__version__",
 ]

@@ -1,5 +1,5 @@
 """``python -m pbga_torch``: the ``pbga`` Hydra application."""
 
-from pbga_torch.cli import main
+from pbga_torch.tasks.app import main
 
 main()

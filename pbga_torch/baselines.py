@@ -1,6 +1,6 @@
 """The learners that the studies set beside PBGA, and the interface they share with it.
 
-Every learner sees the same :class:`~pbga_torch.memory.ShortTermMemory` and answers two
+Every learner sees the same :class:`~pbga_torch.core.memory.ShortTermMemory` and answers two
 calls: ``learn(memory)`` after each new pair and ``predict(inputs)``. Compute is equated
 in forward-pass sample-evaluations: one PBGA generation costs ``P * len(memory)`` of them
 (every individual on every stored pair), and one full-batch Adam step costs about
@@ -16,11 +16,11 @@ from typing import Protocol
 import torch
 from torch import nn
 
-from pbga_torch.config import PBGAConfig
-from pbga_torch.engine import PBGA
-from pbga_torch.genome import Architecture
-from pbga_torch.memory import ShortTermMemory
-from pbga_torch.world_model import WorldModel
+from pbga_torch.core.config import PBGAConfig
+from pbga_torch.core.engine import PBGA
+from pbga_torch.core.genome import Architecture
+from pbga_torch.core.memory import ShortTermMemory
+from pbga_torch.core.world_model import WorldModel
 
 #: Forward-pass sample-evaluations of one Adam step per sample: forward + backward (~2x).
 ADAM_STEP_COST = 3

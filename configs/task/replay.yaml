@@ -1,51 +1,53 @@
+# @package _global_
 # Replay of a real robot's logged run: world models learnt online, scored prequentially
-# against persistence, least squares, an Adam MLP and the fixed-topology GA (docs/studies.md).
-# entry: run(cfg, output_dir) -> summary dict; every other key is pbga_torch.replay.ReplayConfig.
-entry: pbga_torch.replay.run
-stream:
-  # A relative path is looked up from the working directory, then the repository root.
-  path: ../shared/data/wall-following/sensor_readings_4.data
-  header: false
-  label_column: -1
-  # Virtual sensor -> columns (0-based) of the file, combined by `reduce` (min or mean).
-  sensors:
-    front: [0]
-    left: [1]
-    right: [2]
-    back: [3]
-  reduce: min
-  # Command label -> [linear m/s, angular rad/s (+ = left)]: nominal speeds, not measured.
-  commands:
-    Move-Forward: [0.3, 0.0]
-    Slight-Right-Turn: [0.2, -0.3]
-    Sharp-Right-Turn: [0.05, -1.0]
-    Slight-Left-Turn: [0.2, 0.3]
-  # [low, high] mapped to [0, 1], the range of a PBGA unit (every unit is a sigmoid).
-  sensor_range: [0.0, 5.0]
-  linear_range: [-0.5, 0.5]
-  angular_range: [-1.0, 1.0]
-  # error: stop at the first bad row, naming file and line; skip: drop and count it.
-  bad_rows: error
-# Log rows per MDB time step: the log is at ~9 Hz; a pair is (row t, row t + stride).
-stride: 5
-start: 0
-# Pairs streamed (null: the whole log after `start`, 1091 pairs at stride 5).
-pairs: null
-memory_capacity: 200
-memory_policy: fifo
-hidden: [8, 8]
-generations_per_pair: 3
-# The replay's own engine settings (PBGAConfig fields), not the `pbga` group's, which are
-# sized for the MDB; the fixed-topology GA gets the same with every promoter on.
+# against persistence, least squares, an Adam MLP and the fixed-topology GA
+# (pbga_torch/tasks/replay.py, docs/studies.md). The engines read the pbga group, set
+# here to the replay's sizes; `pbga task=replay pbga.population=50` overrides them.
 pbga:
   population: 100
   mutation_scale: 0.1
-mlp_learning_rate: 0.0003
-# null: the Adam steps that cost what the PBGA's generations cost (equal compute).
-mlp_steps_per_pair: null
-last_fraction: 0.25
-plot_pairs: 150
-# The app's shared settings when composed by `pbga`, these defaults otherwise.
-seed: ${oc.select:seed,0}
-device: ${oc.select:device,cpu}
-progress: ${oc.select:progress,auto}
+
+# Every key but name and subject is a field of pbga_torch.tasks.replay.ReplayConfig.
+task:
+  name: replay
+  # Names the run folder: outputs/replay/<subject>/<time>.
+  subject: wall-following
+  stream:
+    # A relative path is looked up from the working directory, then among the logs that
+    # ship with pbga_torch (pbga_torch/data: wall-following/sensor_readings_{4,24}.data).
+    path: wall-following/sensor_readings_4.data
+    header: false
+    label_column: -1
+    # Virtual sensor -> columns (0-based) of the file, combined by `reduce` (min or mean).
+    sensors:
+      front: [0]
+      left: [1]
+      right: [2]
+      back: [3]
+    reduce: min
+    # Command label -> [linear m/s, angular rad/s (+ = left)]: nominal speeds, not measured.
+    commands:
+      Move-Forward: [0.3, 0.0]
+      Slight-Right-Turn: [0.2, -0.3]
+      Sharp-Right-Turn: [0.05, -1.0]
+      Slight-Left-Turn: [0.2, 0.3]
+    # [low, high] mapped to [0, 1], the range of a PBGA unit (every unit is a sigmoid).
+    sensor_range: [0.0, 5.0]
+    linear_range: [-0.5, 0.5]
+    angular_range: [-1.0, 1.0]
+    # error: stop at the first bad row, naming file and line; skip: drop and count it.
+    bad_rows: error
+  # Log rows per MDB time step: the log is at ~9 Hz; a pair is (row t, row t + stride).
+  stride: 5
+  start: 0
+  # Pairs streamed (null: the whole log after `start`, 1091 pairs at stride 5).
+  pairs: null
+  memory_capacity: 200
+  memory_policy: fifo
+  hidden: [8, 8]
+  generations_per_pair: 3
+  mlp_learning_rate: 0.0003
+  # null: the Adam steps that cost what the PBGA's generations cost (equal compute).
+  mlp_steps_per_pair: null
+  last_fraction: 0.25
+  plot_pairs: 150

@@ -25,7 +25,7 @@ objective is reached and truncates after ``max_steps`` steps. The reward is
 :func:`satisfaction`.
 
 For the Multilevel Darwinist Brain: the world model maps
-``world_model_perception(obs)`` (distance, angle) and ``action_to_unit(turn)``
+``world_model_perception(obs)`` (distance, angle) and ``pbga_torch.mdb.action_to_unit(turn)``
 to the next ``world_model_perception``; the satisfaction model predicts
 :func:`satisfaction`. Every one of these lies in [0, 1].
 
@@ -36,15 +36,8 @@ to place the robot and the beacon instead of sampling them.
 import gymnasium as gym
 import numpy as np
 
-from pbga_torch.envs.mujoco_model import (
-    RobotEnv,
-    action_to_unit,
-    check_range,
-    rangefinder_distances,
-    unit_interval,
-    unit_to_action,
-    wrap_angle,
-)
+from pbga_torch.core.checks import Real
+from pbga_torch.envs.mujoco_model import RobotEnv, rangefinder_distances, unit_interval, wrap_angle
 
 __all__ = [
     "ANGLE",
@@ -54,10 +47,8 @@ __all__ = [
     "LEGS",
     "WORLD_MODEL_PERCEPTION",
     "HermesEnv",
-    "action_to_unit",
     "satisfaction",
     "tripod_gait",
-    "unit_to_action",
     "world_model_perception",
 ]
 
@@ -136,9 +127,9 @@ class HermesEnv(RobotEnv):
         render_mode: str | None = None,
     ):
         super().__init__("hermes.xml", period, max_steps, render_mode)
-        self.distance_noise = check_range("distance_noise", distance_noise, 0.0, 1.0)
-        self.angle_noise = check_range("angle_noise", angle_noise, 0.0, np.pi)
-        self.reach_radius = check_range("reach_radius", reach_radius, 0.0, 1.0, low_open=True)
+        self.distance_noise = Real(0.0, 1.0).check("distance_noise", distance_noise)
+        self.angle_noise = Real(0.0, np.pi).check("angle_noise", angle_noise)
+        self.reach_radius = Real(0.0, 1.0, low_open=True).check("reach_radius", reach_radius)
 
         self.max_distance = float(2 * np.hypot(*self.sim.floor_half_size))
         self._ir = self.sim.sensor_indices([f"ir_{leg}" for leg in LEGS])

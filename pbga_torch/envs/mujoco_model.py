@@ -1,9 +1,7 @@
 """Shared helpers for the MuJoCo robot environments.
 
 Loads the MJCF files shipped in ``pbga_torch.robots``, advances the physics for
-one interaction period, reads rangefinders, samples poses in free space, maps
-actions in [-1, 1] to the [0, 1] range of sigmoid networks and validates
-constructor arguments.
+one interaction period, reads rangefinders and samples poses in free space.
 
 Model conventions the helpers rely on: the floor plane's size is the arena's
 free area, every other world geom is an axis-aligned box (wall or obstacle), and
@@ -15,6 +13,8 @@ from importlib.resources import files
 import gymnasium as gym
 import mujoco
 import numpy as np
+
+from pbga_torch.core.checks import Integer, Real
 
 _SENSORS_OFF = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
 
@@ -103,37 +103,6 @@ def unit_interval(value, low: float, high: float):
     return np.clip((np.asarray(value, dtype=np.float64) - low) / (high - low), 0.0, 1.0)
 
 
-def action_to_unit(action):
-    """Map actions from [-1, 1] to [0, 1] (e.g. world-model inputs), clipped."""
-    return np.clip((np.asarray(action, dtype=np.float64) + 1.0) / 2.0, 0.0, 1.0)
-
-
-def unit_to_action(unit):
-    """Map network outputs from [0, 1] to actions in [-1, 1], clipped."""
-    return np.clip(2.0 * np.asarray(unit, dtype=np.float64) - 1.0, -1.0, 1.0)
-
-
-def check_range(name: str, value, low: float, high: float, *, low_open: bool = False) -> float:
-    """Return ``value`` as float if it lies in [low, high] (or (low, high]); else ValueError."""
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        number = float("nan")
-    inside = (number > low if low_open else number >= low) and number <= high
-    if not inside:
-        bracket = "(" if low_open else "["
-        raise ValueError(f"{name} must be a number in {bracket}{low}, {high}], got {value!r}")
-    return number
-
-
-def check_int(name: str, value, low: int, high: int) -> int:
-    """Return ``value`` if it is an int in [low, high]; else ValueError."""
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not low <= value <= high:
-        raise ValueError(f"{name} must be an integer in [{low}, {high}], got {value!r}")
-    return int(value)
-
-
-
 class RobotEnv(gym.Env):
     """A MuJoCo robot that holds each action for one interaction period.
 
@@ -148,8 +117,8 @@ class RobotEnv(gym.Env):
     metadata = {"render_modes": []}
 
     def __init__(self, model_file: str, period: float, max_steps: int, render_mode: str | None) -> None:
-        self.period = check_range("period", period, 0.01, 10.0)
-        self.max_steps = check_int("max_steps", max_steps, 1, 10**7)
+        self.period = Real(0.01, 10.0).check("period", period)
+        self.max_steps = Integer(1, 10**7).check("max_steps", max_steps)
         if render_mode is not None:
             raise ValueError(f"render_mode must be None (no rendering), got {render_mode!r}")
         self.render_mode = None

@@ -26,7 +26,7 @@ reports it either way) and truncates after ``max_steps`` steps. The reward is
 
 For the Multilevel Darwinist Brain: the world model maps
 ``world_model_perception(obs)`` (the 4 virtual sensors) and
-``action_to_unit(action)`` (linear, angular speed command; the measured speeds
+``pbga_torch.mdb.action_to_unit(action)`` (linear, angular speed command; the measured speeds
 are ``obs[SPEEDS]``) to the next ``world_model_perception``; the satisfaction
 model predicts :func:`satisfaction`. Every one of these lies in [0, 1].
 
@@ -37,14 +37,8 @@ of sampling a pose in free space.
 import gymnasium as gym
 import numpy as np
 
-from pbga_torch.envs.mujoco_model import (
-    RobotEnv,
-    action_to_unit,
-    check_range,
-    rangefinder_distances,
-    unit_interval,
-    unit_to_action,
-)
+from pbga_torch.core.checks import Flag, OneOf, Real
+from pbga_torch.envs.mujoco_model import RobotEnv, rangefinder_distances, unit_interval
 
 __all__ = [
     "ANGULAR_SPEED",
@@ -63,9 +57,7 @@ __all__ = [
     "VIRTUAL_SENSOR_SONARS",
     "WORLD_MODEL_PERCEPTION",
     "PioneerEnv",
-    "action_to_unit",
     "satisfaction",
-    "unit_to_action",
     "world_model_perception",
 ]
 
@@ -133,15 +125,9 @@ class PioneerEnv(RobotEnv):
         render_mode: str | None = None,
     ):
         super().__init__("pioneer.xml", period, max_steps, render_mode)
-        self.wall_distance = check_range(
-            "wall_distance", wall_distance, 0.0, SONAR_MAX_RANGE / 2, low_open=True
-        )
-        if follow_side not in ("right", "left"):
-            raise ValueError(f"follow_side must be 'right' or 'left', got {follow_side!r}")
-        self.follow_side = follow_side
-        if not isinstance(terminate_on_collision, bool):
-            raise ValueError(f"terminate_on_collision must be True or False, got {terminate_on_collision!r}")
-        self.terminate_on_collision = terminate_on_collision
+        self.wall_distance = Real(0.0, SONAR_MAX_RANGE / 2, low_open=True).check("wall_distance", wall_distance)
+        self.follow_side = OneOf(("right", "left")).check("follow_side", follow_side)
+        self.terminate_on_collision = Flag().check("terminate_on_collision", terminate_on_collision)
 
         model = self.sim.model
         self.wheel_radius = float(model.geom("wheel_left").size[0])

@@ -131,11 +131,6 @@ def test_satisfaction():
     assert values.shape == (100,) and np.all((values >= 0) & (values <= 1))
 
 
-def test_action_unit_mapping():
-    np.testing.assert_allclose(hermes.action_to_unit([-1.0, 0.0, 1.0]), [0.0, 0.5, 1.0])
-    np.testing.assert_allclose(hermes.unit_to_action([0.0, 0.5, 1.0]), [-1.0, 0.0, 1.0])
-
-
 @pytest.mark.parametrize(
     "kwargs, name",
     [

@@ -1,0 +1,28 @@
+"""The PBGA engine, torch only: genome (:mod:`~pbga_torch.core.genome`), settings
+(:mod:`~pbga_torch.core.config`, range checks in :mod:`~pbga_torch.core.checks`),
+expression and batched evaluation (:mod:`~pbga_torch.core.express`), per-output neutral
+selection (:mod:`~pbga_torch.core.selection`), variation (:mod:`~pbga_torch.core.variation`),
+the short-term memory (:mod:`~pbga_torch.core.memory`), the engine
+(:mod:`~pbga_torch.core.engine`) and the world model it assembles
+(:mod:`~pbga_torch.core.world_model`)."""
+
+from pbga_torch.core.config import PBGAConfig
+from pbga_torch.core.engine import PBGA, FitnessFunction, GenerationStats
+from pbga_torch.core.express import Phenotype
+from pbga_torch.core.genome import Architecture, Population, pattern_name
+from pbga_torch.core.memory import ShortTermMemory
+from pbga_torch.core.world_model import ModuleNetwork, WorldModel
+
+__all__ = [
+    "PBGA",
+    "Architecture",
+    "FitnessFunction",
+    "GenerationStats",
+    "ModuleNetwork",
+    "PBGAConfig",
+    "Phenotype",
+    "Population",
+    "ShortTermMemory",
+    "WorldModel",
+    "pattern_name",
+]

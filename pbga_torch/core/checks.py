@@ -1,0 +1,246 @@
+"""The range checks of every setting, in one place.
+
+A settings dataclass declares the rule of each field with :func:`setting` and calls
+:func:`check_settings` from ``__post_init__``. The Hydra application composes the same
+dataclasses as structured configs, which check the types when the config is composed;
+these rules check what a schema cannot express (ranges, choices, lengths), and the types
+again for library users who build the dataclasses in Python. A broken rule raises
+``ValueError("<Class>.<field> must be <what the rule says>, got <value>")``.
+
+    @dataclass(frozen=True)
+    class Config:
+        population: int = setting(400, Integer(low=2))
+
+        def __post_init__(self) -> None:
+            check_settings(self)
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import numbers
+from collections.abc import Mapping
+from typing import Any
+
+
+def is_int(value: object) -> bool:
+    """An integer, numpy's included; bool is not a number here."""
+    return isinstance(value, numbers.Integral) and not isinstance(value, bool)
+
+
+def is_real(value: object) -> bool:
+    """A finite real number; bool is not a number here."""
+    return isinstance(value, numbers.Real) and not isinstance(value, bool) and math.isfinite(value)
+
+
+class Rule:
+    """What a setting must be. :meth:`check` returns the value in its canonical type
+    (int, float, tuple, ...) or raises ``ValueError`` naming ``name``."""
+
+    description = "valid"
+
+    def valid(self, value: Any) -> bool:
+        raise NotImplementedError
+
+    def convert(self, value: Any) -> Any:
+        return value
+
+    def check(self, name: str, value: Any) -> Any:
+        if not self.valid(value):
+            raise ValueError(f"{name} must be {self.description}, got {value!r}")
+        return self.convert(value)
+
+
+def _bounds(low: float | None, high: float | None, low_open: bool = False, high_open: bool = False) -> str:
+    if low is not None and high is not None:
+        return f" in {'(' if low_open else '['}{low:g}, {high:g}{')' if high_open else ']'}"
+    if low is not None:
+        return f" {'>' if low_open else '>='} {low:g}"
+    if high is not None:
+        return f" {'<' if high_open else '<='} {high:g}"
+    return ""
+
+
+@dataclasses.dataclass(frozen=True)
+class Integer(Rule):
+    """An integer in ``[low, high]`` (None: unbounded on that side)."""
+
+    low: int | None = None
+    high: int | None = None
+
+    @property
+    def description(self) -> str:
+        return "an integer" + _bounds(self.low, self.high)
+
+    def valid(self, value: Any) -> bool:
+        return is_int(value) and (self.low is None or value >= self.low) and (self.high is None or value <= self.high)
+
+    def convert(self, value: Any) -> int:
+        return int(value)
+
+
+@dataclasses.dataclass(frozen=True)
+class Real(Rule):
+    """A finite number between ``low`` and ``high``, each bound closed unless said open."""
+
+    low: float | None = None
+    high: float | None = None
+    low_open: bool = False
+    high_open: bool = False
+    noun: str = "a number"
+
+    @property
+    def description(self) -> str:
+        return self.noun + _bounds(self.low, self.high, self.low_open, self.high_open)
+
+    def valid(self, value: Any) -> bool:
+        if not is_real(value):
+            return False
+        above = self.low is None or (value > self.low if self.low_open else value >= self.low)
+        below = self.high is None or (value < self.high if self.high_open else value <= self.high)
+        return above and below
+
+    def convert(self, value: Any) -> float:
+        return float(value)
+
+
+#: A probability in [0, 1].
+PROBABILITY = Real(0.0, 1.0, noun="a probability")
+#: A number > 0.
+POSITIVE = Real(0.0, low_open=True)
+
+
+@dataclasses.dataclass(frozen=True)
+class OneOf(Rule):
+    """One of a few choices."""
+
+    choices: tuple[Any, ...]
+
+    @property
+    def description(self) -> str:
+        return f"one of {list(self.choices)}"
+
+    def valid(self, value: Any) -> bool:
+        return any(value == c and type(value) is type(c) for c in self.choices)
+
+
+@dataclasses.dataclass(frozen=True)
+class Flag(Rule):
+    """True or false."""
+
+    description = "true or false"
+
+    def valid(self, value: Any) -> bool:
+        return isinstance(value, bool)
+
+
+@dataclasses.dataclass(frozen=True)
+class Text(Rule):
+    """A non-empty string."""
+
+    description = "a non-empty string"
+
+    def valid(self, value: Any) -> bool:
+        return isinstance(value, str) and bool(value)
+
+
+@dataclasses.dataclass(frozen=True)
+class Each(Rule):
+    """A sequence (not a string) whose items each follow ``item``; its length is
+    ``length`` when given, else at least ``min_length``. Items are named ``name[i]``."""
+
+    item: Rule
+    length: int | None = None
+    min_length: int = 1
+
+    @property
+    def description(self) -> str:
+        size = f"{self.length}" if self.length is not None else f"at least {self.min_length}"
+        return f"a list of {size} items, each {self.item.description}"
+
+    def valid(self, value: Any) -> bool:
+        if isinstance(value, (str, bytes, Mapping)) or not hasattr(value, "__len__"):
+            return False
+        return len(value) == self.length if self.length is not None else len(value) >= self.min_length
+
+    def check(self, name: str, value: Any) -> tuple[Any, ...]:
+        super().check(name, value)
+        return tuple(self.item.check(f"{name}[{i}]", v) for i, v in enumerate(value))
+
+
+@dataclasses.dataclass(frozen=True)
+class Interval(Rule):
+    """``[low, high]`` with ``low < high``, as a tuple of floats."""
+
+    description = "[low, high] with low < high"
+
+    def valid(self, value: Any) -> bool:
+        return Each(Real(), length=2).valid(value) and all(is_real(v) for v in value) and value[0] < value[1]
+
+    def convert(self, value: Any) -> tuple[float, float]:
+        return float(value[0]), float(value[1])
+
+
+@dataclasses.dataclass(frozen=True)
+class MappingOf(Rule):
+    """A non-empty mapping from names to values that each follow ``value``; the values
+    are named ``name.key``."""
+
+    value: Rule
+
+    @property
+    def description(self) -> str:
+        return f"a mapping of names to values, each {self.value.description}"
+
+    def valid(self, value: Any) -> bool:
+        return isinstance(value, Mapping) and bool(value)
+
+    def check(self, name: str, value: Any) -> dict[str, Any]:
+        super().check(name, value)
+        return {str(k): self.value.check(f"{name}.{k}", v) for k, v in value.items()}
+
+
+@dataclasses.dataclass(frozen=True)
+class Maybe(Rule):
+    """None, or what ``rule`` accepts."""
+
+    rule: Rule
+
+    @property
+    def description(self) -> str:
+        return f"{self.rule.description} or null"
+
+    def check(self, name: str, value: Any) -> Any:
+        if value is None:
+            return None
+        try:
+            return self.rule.check(name, value)
+        except ValueError:
+            raise ValueError(f"{name} must be {self.description}, got {value!r}") from None
+
+
+#: The widths of one or more layers, each >= 1.
+WIDTHS = Each(Integer(low=1))
+
+
+def setting(default: Any = dataclasses.MISSING, rule: Rule | None = None, *,
+            factory: Any = dataclasses.MISSING) -> Any:
+    """A dataclass field whose value :func:`check_settings` checks against ``rule``;
+    ``factory`` makes a mutable default."""
+    return dataclasses.field(default=default, default_factory=factory, metadata={"rule": rule})
+
+
+def check_settings(settings: Any) -> None:
+    """Check every field of the dataclass ``settings`` that has a rule, and store its value
+    in canonical form (frozen dataclasses included).
+
+    Raises:
+        ValueError: ``"<Class>.<field> must be ..., got ..."`` for the first broken rule.
+    """
+    prefix = type(settings).__name__
+    for field in dataclasses.fields(settings):
+        rule = field.metadata.get("rule")
+        if rule is not None:
+            value = rule.check(f"{prefix}.{field.name}", getattr(settings, field.name))
+            object.__setattr__(settings, field.name, value)

@@ -1,0 +1,238 @@
+"""PBGA: the engine's state and its generation step."""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, Union
+
+import torch
+
+from pbga_torch.core import selection
+from pbga_torch.core.config import PBGAConfig
+from pbga_torch.core.express import Phenotype, mask_unexpressed, memory_errors
+from pbga_torch.core.genome import Architecture, Population, pattern_name
+from pbga_torch.core.memory import ShortTermMemory
+from pbga_torch.core.variation import reproduce
+from pbga_torch.core.world_model import WorldModel
+
+#: ``fitness(phenotype, output_patterns) -> errors [P, n_outputs]``, lower is better.
+FitnessFunction = Callable[[Phenotype, torch.Tensor], torch.Tensor]
+Fitness = Union[ShortTermMemory, FitnessFunction]
+
+
+@dataclass(frozen=True)
+class GenerationStats:
+    """What one step measured.
+
+    Attributes:
+        generation: steps taken so far, this one included.
+        best_error: ``[n_outputs]`` lowest error per output (+inf if nobody expresses it).
+        mean_error: ``[n_outputs]`` mean finite error per output over its expressers (NaN if none).
+        species: individuals per output pattern (e.g. ``{"1010": 37, ...}``), nonzero only.
+        hidden_expressed: fraction of hidden promoters that are on.
+        output_expressed: fraction of output promoters that are on.
+        mean_expressed_units: ``[n_layers]`` mean expressed units per layer (hidden, outputs).
+    """
+
+    generation: int
+    best_error: torch.Tensor
+    mean_error: torch.Tensor
+    species: dict[str, int]
+    hidden_expressed: float
+    output_expressed: float
+    mean_expressed_units: torch.Tensor
+
+
+class PBGA:
+    """The statistically neutral Promoter Based Genetic Algorithm.
+
+    Args:
+        arch: the maximum architecture.
+        config: settings (defaults if None).
+        seed: seed of the engine's only random generator.
+        device: where the population lives and is evaluated.
+
+    Each :meth:`step` breeds the next generation from the errors of the previous step
+    (nothing the first time), then evaluates the whole population, elites included, on
+    the fitness as it is now; afterwards :attr:`population` and :attr:`errors` belong
+    together.
+    """
+
+    def __init__(
+        self,
+        arch: Architecture,
+        config: PBGAConfig | None = None,
+        seed: int = 0,
+        device: str | torch.device = "cpu",
+    ) -> None:
+        if not isinstance(arch, Architecture):
+            raise TypeError(f"arch must be a pbga_torch.Architecture, got {type(arch).__name__}")
+        self.arch = arch
+        self.config = config if config is not None else PBGAConfig()
+        if not isinstance(self.config, PBGAConfig):
+            raise TypeError(f"config must be a pbga_torch.PBGAConfig, got {type(self.config).__name__}")
+        self.device = torch.device(device)
+        self.generator = torch.Generator(self.device).manual_seed(seed)
+        self.population = Population.random(
+            arch,
+            self.config.population,
+            self.generator,
+            self.config.promoter_probability,
+            self.config.init_scale,
+            self.config.torch_dtype,
+        )
+        #: ``[P, n_outputs]`` errors of :attr:`population` at the last step (None before).
+        self.errors: torch.Tensor | None = None
+        self.generation = 0
+        #: the short-term memory last stepped on; saved with the engine.
+        self.memory: ShortTermMemory | None = None
+
+    def step(self, fitness: Fitness) -> GenerationStats:
+        """One generation: breed (after the first step), then evaluate.
+
+        Args:
+            fitness: a :class:`ShortTermMemory` (errors are the MSE over it) or a callable
+                ``fitness(phenotype, output_patterns) -> errors [P, n_outputs]``.
+        """
+        generator_state = self.generator.get_state()
+        try:
+            population = self.breed() if self.errors is not None else self.population
+            errors = self.evaluate(fitness, population)
+        except Exception:
+            # A failed step (bad fitness, bad memory) leaves the engine as it was.
+            self.generator.set_state(generator_state)
+            raise
+        self.population, self.errors = population, errors
+        self.generation += 1
+        if isinstance(fitness, ShortTermMemory):
+            self.memory = fitness
+        return self.stats()
+
+    def breed(self) -> Population:
+        """The next generation from :attr:`population` and :attr:`errors`: elites, then
+        offspring of the per-output neutral selection."""
+        if self.errors is None:
+            raise RuntimeError("breed() needs errors: call step() first")
+        patterns = self.population.output_patterns()
+        weights = selection.participation_weights(patterns)
+        elites = (
+            selection.select_elites(self.errors, patterns, weights, self.generator)
+            if self.config.elitism
+            else torch.empty(0, dtype=torch.long, device=self.device)
+        )
+        parents = selection.select_parents(
+            selection.ranking_errors(self.errors, patterns),
+            weights,
+            self.config.population - len(elites),
+            self.config.tournament_size,
+            self.generator,
+        )
+        offspring = reproduce(self.population, parents, self.config, self.generator)
+        kept = self.population[elites]
+        return Population(
+            self.arch,
+            torch.cat([kept.promoters, offspring.promoters]),
+            torch.cat([kept.genes, offspring.genes]),
+        )
+
+    def evaluate(self, fitness: Fitness, population: Population | None = None) -> torch.Tensor:
+        """Errors ``[P, n_outputs]`` of ``population`` (default: the current one), +inf
+        where an output is not expressed."""
+        population = self.population if population is None else population
+        if isinstance(fitness, ShortTermMemory):
+            self._check_memory(fitness)
+            return memory_errors(
+                population,
+                fitness.inputs.to(population.genes.dtype),
+                fitness.targets.to(population.genes.dtype),
+                self.config.eval_budget_bytes,
+            )
+        if not callable(fitness):
+            raise TypeError(f"fitness must be a ShortTermMemory or a callable, got {type(fitness).__name__}")
+        patterns = population.output_patterns()
+        errors = fitness(Phenotype(population), patterns)
+        expected = (len(population), self.arch.n_outputs)
+        if not isinstance(errors, torch.Tensor) or tuple(errors.shape) != expected:
+            shape = list(errors.shape) if isinstance(errors, torch.Tensor) else type(errors).__name__
+            raise ValueError(f"the fitness function must return errors of shape {list(expected)}, got {shape}")
+        if torch.isnan(errors).any():
+            raise ValueError(
+                f"the fitness function returned NaN errors for individuals "
+                f"{torch.isnan(errors).any(1).nonzero().squeeze(1).tolist()[:10]}"
+            )
+        return mask_unexpressed(errors.to(population.genes.dtype), patterns)
+
+    def _check_memory(self, memory: ShortTermMemory) -> None:
+        if (memory.n_inputs, memory.n_outputs) != (self.arch.n_inputs, self.arch.n_outputs):
+            raise ValueError(
+                f"memory pairs are {memory.n_inputs} -> {memory.n_outputs} but the architecture "
+                f"is {self.arch.n_inputs} -> {self.arch.n_outputs}"
+            )
+        if len(memory) == 0:
+            raise ValueError("the short-term memory is empty: add action-perception pairs before stepping")
+
+    def stats(self) -> GenerationStats:
+        """Summary of the current population and errors."""
+        if self.errors is None:
+            raise RuntimeError("stats() needs errors: call step() first")
+        patterns = self.population.output_patterns()
+        finite = torch.isfinite(self.errors)
+        counts = finite.sum(0)
+        mean = torch.where(finite, self.errors, 0.0).sum(0) / counts
+        codes, sizes = torch.unique(self.population.pattern_codes(), return_counts=True)
+        layout = self.arch.layout
+        hidden = self.population.promoters[:, : layout.n_hidden_units]
+        return GenerationStats(
+            generation=self.generation,
+            best_error=self.errors.min(0).values,
+            mean_error=mean,
+            species={pattern_name(int(c), self.arch.n_outputs): int(n) for c, n in zip(codes, sizes)},
+            hidden_expressed=float(hidden.float().mean()),
+            output_expressed=float(patterns.float().mean()),
+            mean_expressed_units=self.population.expressed_units().float().mean(0),
+        )
+
+    def world_model(self) -> WorldModel:
+        """The assembled multi-module model of the current population."""
+        if self.errors is None:
+            raise RuntimeError("world_model() needs errors: call step() first")
+        return WorldModel.assemble(self.population, self.errors)
+
+    def state_dict(self) -> dict[str, Any]:
+        """Everything needed to resume exactly: population, errors, generation, the
+        random generator's state and the short-term memory."""
+        return {
+            "arch": dataclasses.asdict(self.arch),
+            "config": dataclasses.asdict(self.config),
+            "promoters": self.population.promoters.clone(),
+            "genes": self.population.genes.clone(),
+            "errors": None if self.errors is None else self.errors.clone(),
+            "generation": self.generation,
+            "generator": self.generator.get_state(),
+            "memory": None if self.memory is None else self.memory.state_dict(),
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore a state from :meth:`state_dict`. A saved memory is loaded into
+        :attr:`memory` in place when there is one, else a new memory is made."""
+        saved = Architecture(**{**state["arch"], "hidden": tuple(state["arch"]["hidden"])})
+        if saved != self.arch:
+            raise ValueError(f"the saved engine has architecture {saved}, this one {self.arch}")
+        if state["genes"].shape[0] != self.config.population:
+            raise ValueError(
+                f"the saved population has {state['genes'].shape[0]} individuals, "
+                f"this engine's config says {self.config.population}"
+            )
+        population = Population(self.arch, state["promoters"].to(self.device),
+                                state["genes"].to(self.device, self.config.torch_dtype))
+        if state["memory"] is not None:
+            if self.memory is None:
+                self.memory = ShortTermMemory.from_state_dict(state["memory"], self.device)
+            else:
+                self.memory.load_state_dict(state["memory"])
+        self.population = population
+        self.errors = None if state["errors"] is None else state["errors"].to(self.device)
+        self.generation = int(state["generation"])
+        self.generator.set_state(state["generator"])

@@ -1,0 +1,150 @@
+"""ShortTermMemory: a ring buffer of action-perception pairs on the device.
+
+Each pair is ``(inputs, targets)``: for a world model, the perception and action at
+time t, and the perception at t + 1. The memory is the fitness of the models, so it is
+dynamic: each engine step evaluates on the memory as it is then.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import torch
+
+from pbga_torch.core.checks import Integer, OneOf
+
+POLICIES = ("fifo", "diverse")
+
+
+class ShortTermMemory:
+    """A bounded store of action-perception pairs.
+
+    Args:
+        capacity: pairs kept (>= 1).
+        n_inputs: width of an input vector.
+        n_outputs: width of a target vector.
+        policy: what a new pair replaces once the memory is full: ``"fifo"`` the oldest
+            pair, ``"diverse"`` the stored pair most similar to it (smallest Euclidean
+            distance over inputs and targets together), which keeps rare situations.
+        device, dtype: where and how the pairs are stored.
+    """
+
+    def __init__(
+        self,
+        capacity: int,
+        n_inputs: int,
+        n_outputs: int,
+        policy: str = "fifo",
+        device: str | torch.device = "cpu",
+        dtype: torch.dtype = torch.float32,
+    ) -> None:
+        capacity, n_inputs, n_outputs = (Integer(low=1).check(f"ShortTermMemory.{name}", value) for name, value in
+                                         (("capacity", capacity), ("n_inputs", n_inputs), ("n_outputs", n_outputs)))
+        policy = OneOf(POLICIES).check("ShortTermMemory.policy", policy)
+        self.capacity = capacity
+        self.n_inputs = n_inputs
+        self.n_outputs = n_outputs
+        self.policy = policy
+        self._inputs = torch.zeros(capacity, n_inputs, device=device, dtype=dtype)
+        self._targets = torch.zeros(capacity, n_outputs, device=device, dtype=dtype)
+        self._size = 0
+        self._next = 0  # the slot FIFO writes next
+
+    def __len__(self) -> int:
+        return self._size
+
+    @property
+    def inputs(self) -> torch.Tensor:
+        """Stored inputs, ``[len, n_inputs]`` (a view)."""
+        return self._inputs[: self._size]
+
+    @property
+    def targets(self) -> torch.Tensor:
+        """Stored targets, ``[len, n_outputs]`` (a view)."""
+        return self._targets[: self._size]
+
+    def add(self, inputs: torch.Tensor, targets: torch.Tensor) -> None:
+        """Store one pair (``[n_inputs]``, ``[n_outputs]``) or a batch
+        (``[B, n_inputs]``, ``[B, n_outputs]``).
+
+        Raises:
+            ValueError: on a wrong shape or a NaN/inf value; nothing is stored then.
+        """
+        inputs = self._checked("inputs", inputs, self.n_inputs)
+        targets = self._checked("targets", targets, self.n_outputs)
+        if inputs.shape[0] != targets.shape[0]:
+            raise ValueError(
+                f"inputs and targets must hold the same number of pairs, got "
+                f"{inputs.shape[0]} inputs and {targets.shape[0]} targets"
+            )
+        if self.policy == "fifo":
+            self._add_fifo(inputs, targets)
+        else:
+            # Each new pair may replace one added just before it, so they go one by one.
+            for row in range(inputs.shape[0]):
+                self._add_diverse(inputs[row], targets[row])
+
+    def _checked(self, name: str, value: torch.Tensor, width: int) -> torch.Tensor:
+        value = torch.as_tensor(value)
+        shape = list(value.shape)
+        if value.dim() == 1:
+            value = value[None]
+        if value.dim() != 2 or value.shape[1] != width:
+            raise ValueError(f"{name} must have shape [{width}] or [B, {width}], got {shape}")
+        if not value.is_floating_point():
+            value = value.to(self._inputs.dtype)
+        bad = ~torch.isfinite(value)
+        if bad.any():
+            where = bad.nonzero().tolist()[:5]
+            raise ValueError(
+                f"{name} holds non-finite values (NaN or inf) at [row, column] {where}"
+                f"{' ...' if bad.sum() > 5 else ''}"
+            )
+        return value.to(device=self._inputs.device, dtype=self._inputs.dtype)
+
+    def _add_fifo(self, inputs: torch.Tensor, targets: torch.Tensor) -> None:
+        if inputs.shape[0] > self.capacity:
+            inputs, targets = inputs[-self.capacity :], targets[-self.capacity :]
+        slots = (self._next + torch.arange(inputs.shape[0], device=inputs.device)) % self.capacity
+        self._inputs[slots] = inputs
+        self._targets[slots] = targets
+        self._next = (self._next + inputs.shape[0]) % self.capacity
+        self._size = min(self.capacity, self._size + inputs.shape[0])
+
+    def _add_diverse(self, inputs: torch.Tensor, targets: torch.Tensor) -> None:
+        if self._size < self.capacity:
+            slot = self._size
+            self._size += 1
+        else:
+            distance = (self._inputs - inputs).square().sum(1) + (self._targets - targets).square().sum(1)
+            slot = int(distance.argmin())
+        self._inputs[slot] = inputs
+        self._targets[slot] = targets
+
+    def state_dict(self) -> dict[str, Any]:
+        return {
+            "capacity": self.capacity,
+            "n_inputs": self.n_inputs,
+            "n_outputs": self.n_outputs,
+            "policy": self.policy,
+            "inputs": self._inputs.clone(),
+            "targets": self._targets.clone(),
+            "size": self._size,
+            "next": self._next,
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        for key in ("capacity", "n_inputs", "n_outputs", "policy"):
+            if state[key] != getattr(self, key):
+                raise ValueError(f"saved memory has {key}={state[key]!r}, this one {getattr(self, key)!r}")
+        self._inputs.copy_(state["inputs"])
+        self._targets.copy_(state["targets"])
+        self._size = int(state["size"])
+        self._next = int(state["next"])
+
+    @classmethod
+    def from_state_dict(cls, state: dict[str, Any], device: str | torch.device = "cpu") -> ShortTermMemory:
+        memory = cls(state["capacity"], state["n_inputs"], state["n_outputs"], state["policy"],
+                     device=device, dtype=state["inputs"].dtype)
+        memory.load_state_dict(state)
+        return memory

@@ -1,0 +1,158 @@
+"""WorldModel: the assembled multi-module model, built only from expressed units.
+
+For each output, the best individual that expresses it; the distinct individuals among
+those are the model's modules. Each module is a small dense network (``nn.Linear`` and
+sigmoid, gains folded into the weights) predicting just the outputs it covers, so the
+model needs no masks and exports with ``torch.export`` and to ONNX.
+"""
+
+from __future__ import annotations
+
+import logging
+import warnings
+from pathlib import Path
+
+import torch
+from torch import nn
+
+from pbga_torch.core.genome import Population
+
+
+class ModuleNetwork(nn.Module):
+    """One individual's expressed network, restricted to the outputs it covers.
+
+    Args:
+        population: the population it comes from.
+        individual: its index there.
+        outputs: the outputs it covers (sorted).
+    """
+
+    def __init__(self, population: Population, individual: int, outputs: list[int]) -> None:
+        super().__init__()
+        arch, layout = population.arch, population.arch.layout
+        self.individual = individual
+        self.outputs = outputs
+        genes, promoters = population.genes[individual : individual + 1], population.promoters[individual : individual + 1]
+        upstream = torch.arange(arch.n_inputs, device=population.device)
+        upstream_empty = False
+        layers, expressed = [], []
+        for layer in range(arch.n_layers):
+            unit = layout.layer_genes(genes, layer)[0]
+            if layer < arch.n_layers - 1:
+                units = layout.layer_promoters(promoters, layer)[0].nonzero().squeeze(1)
+            else:
+                units = torch.tensor(outputs, device=population.device)
+            expressed.append(len(units))
+            gain = unit[units, -1:]
+            weight = unit[units][:, upstream] * gain
+            bias = unit[units, -2] * gain[:, 0]
+            if upstream_empty:
+                # The layer below has no expressed unit: it stands in as one unit whose
+                # outgoing weights are zero, so this layer sees only its biases.
+                weight = torch.zeros(len(units), 1, dtype=weight.dtype, device=weight.device)
+            if len(units) == 0:
+                weight = torch.zeros(1, weight.shape[1], dtype=weight.dtype, device=weight.device)
+                bias = torch.zeros(1, dtype=weight.dtype, device=weight.device)
+            linear = nn.Linear(weight.shape[1], weight.shape[0], dtype=weight.dtype, device=weight.device)
+            with torch.no_grad():
+                linear.weight.copy_(weight)
+                linear.bias.copy_(bias)
+            layers.append(linear)
+            upstream_empty = len(units) == 0
+            upstream = units
+        self.layers = nn.ModuleList(layers)
+        #: expressed units per layer of units (hidden layers, then covered outputs)
+        self.expressed = expressed
+        self.n_inputs = arch.n_inputs
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """``x: [B, n_inputs] -> [B, len(outputs)]``."""
+        for linear in self.layers:
+            x = torch.sigmoid(linear(x))
+        return x
+
+    def notation(self) -> str:
+        """The paper's notation, e.g. ``"6-3-2-1 -> output 1"``."""
+        sizes = "-".join(str(n) for n in (self.n_inputs, *self.expressed))
+        label = "output" if len(self.outputs) == 1 else "outputs"
+        return f"{sizes} -> {label} {', '.join(str(k) for k in self.outputs)}"
+
+
+class WorldModel(nn.Module):
+    """A multi-module model: ``model(x) -> [B, n_outputs]``, each output from the module
+    (individual) that is best at it.
+
+    Attributes:
+        networks: the ModuleNetworks, one per distinct individual.
+        individuals: their indices in the population they were assembled from.
+    """
+
+    def __init__(self, modules: list[ModuleNetwork], n_outputs: int) -> None:
+        super().__init__()
+        self.networks = nn.ModuleList(modules)
+        concatenated = [k for m in modules for k in m.outputs]
+        order = torch.tensor([concatenated.index(k) for k in range(n_outputs)])
+        self.register_buffer("order", order, persistent=False)
+        self.n_outputs = n_outputs
+        self.eval()
+
+    @classmethod
+    def assemble(cls, population: Population, errors: torch.Tensor) -> WorldModel:
+        """Pick the best expresser of each output and compact them into modules.
+
+        Args:
+            population: P individuals.
+            errors: ``[P, n_outputs]``, +inf where not expressed.
+
+        Raises:
+            ValueError: when some output is expressed by no individual.
+        """
+        patterns = population.output_patterns()
+        missing = (~patterns.any(0)).nonzero().squeeze(1).tolist()
+        if missing:
+            raise ValueError(f"no individual expresses output(s) {missing}; evolve longer or enlarge the population")
+        best = errors.masked_fill(~patterns, float("inf")).argmin(0).tolist()
+        covers: dict[int, list[int]] = {}
+        for output, individual in enumerate(best):
+            covers.setdefault(individual, []).append(output)
+        modules = [ModuleNetwork(population, i, outs) for i, outs in covers.items()]
+        return cls(modules, population.arch.n_outputs)
+
+    @property
+    def individuals(self) -> list[int]:
+        return [m.individual for m in self.networks]
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """``x: [B, n_inputs] -> [B, n_outputs]``."""
+        return torch.cat([m(x) for m in self.networks], 1)[:, self.order]
+
+    def describe(self) -> list[str]:
+        """Each module in the paper's notation, e.g. ``["6-2-2-1 -> output 0", ...]``."""
+        return [m.notation() for m in self.networks]
+
+    def save_onnx(self, path: str | Path) -> Path:
+        """Export to ONNX with a dynamic batch dimension; returns the path."""
+        path = Path(path)
+        example = torch.zeros(2, self.networks[0].n_inputs, dtype=self.networks[0].layers[0].weight.dtype)
+        # The exporter's notices (torchvision absent, deprecated pytree names) concern
+        # operators and APIs this model does not use.
+        registration = logging.getLogger("torch.onnx._internal.exporter._registration")
+        level = registration.level
+        registration.setLevel(logging.ERROR)
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", FutureWarning)
+                torch.onnx.export(
+                    self,
+                    (example,),
+                    str(path),
+                    input_names=["perception"],
+                    output_names=["prediction"],
+                    dynamic_shapes={"x": {0: torch.export.Dim.DYNAMIC}},
+                    dynamo=True,
+                    external_data=False,
+                    verbose=False,
+                )
+        finally:
+            registration.setLevel(level)
+        return path

@@ -1,0 +1,28 @@
+"""The Multilevel Darwinist Brain: settings (:mod:`~pbga_torch.mdb.config`), the robot's
+body (:mod:`~pbga_torch.mdb.body`), the Darwinist loop (:mod:`~pbga_torch.mdb.brain`) and
+its evaluation (:mod:`~pbga_torch.mdb.evaluation`)."""
+
+from pbga_torch.mdb.body import Body, Robot, Satisfaction, Transition, action_to_unit, unit_to_action
+from pbga_torch.mdb.brain import MDB, Evolution, Iteration, Strategy, unit_actions
+from pbga_torch.mdb.config import SCORERS, MDBConfig
+from pbga_torch.mdb.evaluation import Evaluation, Trace, evaluate, trace
+
+__all__ = [
+    "MDB",
+    "SCORERS",
+    "Body",
+    "Evaluation",
+    "Evolution",
+    "Iteration",
+    "MDBConfig",
+    "Robot",
+    "Satisfaction",
+    "Strategy",
+    "Trace",
+    "Transition",
+    "action_to_unit",
+    "evaluate",
+    "trace",
+    "unit_actions",
+    "unit_to_action",
+]

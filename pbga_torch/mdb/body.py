@@ -1,0 +1,150 @@
+"""What the brain knows of its robot, and the robot acting in its environment.
+
+Every network output is a sigmoid, so actions travel in the unit interval: a unit action
+``u`` in [0, 1] is the action ``2 u - 1`` in [-1, 1] (:func:`unit_to_action`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+#: ``satisfaction(observations [..., obs_dim]) -> [...]`` in [0, 1] (numpy or torch in, array-like out).
+Satisfaction = Callable[[np.ndarray], np.ndarray]
+
+
+def action_to_unit(action: np.ndarray) -> np.ndarray:
+    """Actions in [-1, 1] to the [0, 1] range of sigmoid networks (clipped), same shape."""
+    return np.clip((np.asarray(action, dtype=np.float64) + 1.0) / 2.0, 0.0, 1.0)
+
+
+def unit_to_action(unit: np.ndarray) -> np.ndarray:
+    """Network outputs in [0, 1] to actions in [-1, 1] (clipped), same shape."""
+    return np.clip(2.0 * np.asarray(unit, dtype=np.float64) - 1.0, -1.0, 1.0)
+
+
+@dataclass(frozen=True)
+class Body:
+    """What the brain knows of its robot's observations.
+
+    Attributes:
+        perception: observation indices the world model takes and predicts, ``[n_p]``.
+        n_actions: width of the action, each in [-1, 1].
+        satisfaction: the robot's satisfaction of an observation.
+        action_feedback: observation indices that read the action back (Pioneer's
+            measured speeds); a predicted observation holds the unit action there.
+        success: the ``info`` key that is true when the task is done (None: no such event).
+        circular: perception indices whose values wrap around, 0 meeting 1 (Hermes's
+            angle to the objective).
+    """
+
+    perception: tuple[int, ...]
+    n_actions: int
+    satisfaction: Satisfaction
+    action_feedback: tuple[int, ...] = ()
+    success: str | None = None
+    circular: tuple[int, ...] = ()
+
+    def __post_init__(self) -> None:
+        for name in ("perception", "action_feedback", "circular"):
+            object.__setattr__(self, name, tuple(getattr(self, name)))
+        if self.action_feedback and len(self.action_feedback) != self.n_actions:
+            raise ValueError(
+                f"Body.action_feedback must name one observation index per action "
+                f"({self.n_actions}), got {list(self.action_feedback)}"
+            )
+        if not set(self.circular) <= set(self.perception):
+            raise ValueError(f"Body.circular must be perception indices {list(self.perception)}, "
+                             f"got {list(self.circular)}")
+
+    def continued(self, perception: np.ndarray, next_perception: np.ndarray) -> np.ndarray:
+        """``next_perception`` ``[n_p]`` with each circular entry moved on from ``perception``
+        by the short way round and clipped to [0, 1]: a turn across the wrap reads as a
+        step to the edge, not as a jump to the other end, which no smooth world model fits
+        (both edges mean the same direction, so the satisfaction does not change)."""
+        columns = [self.perception.index(i) for i in self.circular]
+        continued = next_perception.copy()
+        step = (next_perception[columns] - perception[columns] + 0.5) % 1.0 - 0.5
+        continued[columns] = np.clip(perception[columns] + step, 0.0, 1.0)
+        return continued
+
+    @property
+    def n_perceptions(self) -> int:
+        return len(self.perception)
+
+    def predicted_satisfaction(self, perception: torch.Tensor, unit_action: torch.Tensor, obs_dim: int) -> torch.Tensor:
+        """Satisfaction of the observations that predicted perceptions stand for.
+
+        Args:
+            perception: ``[N, n_p]`` predicted perceptions.
+            unit_action: ``[N, n_actions]`` the unit actions that led there.
+            obs_dim: width of a whole observation.
+
+        Returns:
+            ``[N]`` on the perception's device and dtype.
+        """
+        observation = np.zeros((perception.shape[0], obs_dim), dtype=np.float64)
+        observation[:, list(self.perception)] = perception.cpu().numpy()
+        if self.action_feedback:
+            observation[:, list(self.action_feedback)] = unit_action.cpu().numpy()
+        return torch.as_tensor(np.asarray(self.satisfaction(observation)), dtype=perception.dtype,
+                               device=perception.device)
+
+
+@dataclass(frozen=True)
+class Transition:
+    """One interaction period as the brain sees it.
+
+    Attributes:
+        perception: ``[n_p]`` before the action.
+        unit_action: ``[n_actions]`` the action taken, in [0, 1].
+        next_perception: ``[n_p]`` after it.
+        satisfaction: of the observation after it.
+        episode_end: the episode terminated or was truncated after this step.
+        success: the body's success event happened at this step.
+    """
+
+    perception: np.ndarray
+    unit_action: np.ndarray
+    next_perception: np.ndarray
+    satisfaction: float
+    episode_end: bool
+    success: bool
+
+
+class Robot:
+    """A body in its environment: keeps the current observation, resets ended episodes.
+
+    Args:
+        env: a gymnasium environment with actions in [-1, 1] and observations in [0, 1].
+        body: what the brain knows of it.
+        seed: seed of the first reset; later resets continue the environment's generator.
+    """
+
+    def __init__(self, env: gym.Env, body: Body, seed: int) -> None:
+        self.env = env
+        self.body = body
+        self.observation, _ = env.reset(seed=seed)
+        #: simulated seconds per interaction period
+        self.period = float(env.unwrapped.period)
+
+    @property
+    def perception(self) -> np.ndarray:
+        """``[n_p]`` the current perception."""
+        return self.observation[list(self.body.perception)]
+
+    def step(self, unit_action: np.ndarray) -> Transition:
+        """Act for one interaction period with ``unit_action`` ``[n_actions]`` in [0, 1]."""
+        perception = self.perception
+        observation, _, terminated, truncated, info = self.env.step(unit_to_action(unit_action).astype(np.float32))
+        satisfaction = float(np.asarray(self.body.satisfaction(observation)))
+        success = bool(info.get(self.body.success, False)) if self.body.success else False
+        self.observation = observation
+        if terminated or truncated:
+            self.observation, _ = self.env.reset()
+        return Transition(perception, unit_action, observation[list(self.body.perception)],
+                          satisfaction, terminated or truncated, success)

@@ -1,0 +1,232 @@
+"""The Multilevel Darwinist Brain: the Darwinist loop of world, internal and strategy models.
+
+At each iteration the *current strategy* acts on the environment; each new sensing gives
+an *action-perception pair* that goes into the short-term memory. The memory is the
+fitness of two concurrent PBGA evolutions:
+
+- **world models**: (perception, action) -> next perception;
+- **internal models**: (next perception, action) -> the robot's satisfaction there (the
+  action is an input because a robot may feel its own motion, as Pioneer's speeds).
+
+The current world model then scores candidate **strategies** (perception -> action, a
+third PBGA population) by rolling them forward from remembered perceptions, and the best
+one becomes the current strategy. Populations persist across iterations.
+
+An action output that a strategy does not express stays at 0.5, no action
+(:func:`unit_actions`).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from pbga_torch.core.config import PBGAConfig
+from pbga_torch.core.engine import PBGA, GenerationStats
+from pbga_torch.core.express import Phenotype
+from pbga_torch.core.genome import Architecture, Population
+from pbga_torch.core.memory import ShortTermMemory
+from pbga_torch.core.world_model import WorldModel
+from pbga_torch.mdb.body import Body, Robot, Transition
+from pbga_torch.mdb.config import MDBConfig
+
+
+class Strategy:
+    """One strategy individual's expressed network: perception -> unit action.
+
+    Args:
+        population: the strategy population.
+        individual: index of the strategy there.
+    """
+
+    def __init__(self, population: Population, individual: int) -> None:
+        self.individual = individual
+        self.phenotype = Phenotype(population[individual : individual + 1])
+
+    def __call__(self, perception: torch.Tensor) -> torch.Tensor:
+        """``perception [B, n_p] -> unit actions [B, n_actions]``."""
+        return unit_actions(self.phenotype(perception), self.phenotype.output_patterns)[0]
+
+
+def unit_actions(outputs: torch.Tensor, output_patterns: torch.Tensor) -> torch.Tensor:
+    """Strategy outputs with unexpressed actions at 0.5 (no action).
+
+    Args:
+        outputs: ``[P, B, n_actions]`` from a strategy phenotype.
+        output_patterns: ``[P, n_actions]`` bool.
+    """
+    return torch.where(output_patterns[:, None, :], outputs, 0.5)
+
+
+@dataclass(frozen=True)
+class Evolution:
+    """What one iteration's three evolutions ended with.
+
+    Attributes:
+        world_model, internal_model, strategy: the last generation's stats of each engine.
+        predicted_satisfaction: mean satisfaction the current strategy is predicted to reach
+            over the horizon.
+        model: the assembled world model the strategies were scored on.
+    """
+
+    world_model: GenerationStats
+    internal_model: GenerationStats
+    strategy: GenerationStats
+    predicted_satisfaction: float
+    model: WorldModel
+
+
+@dataclass(frozen=True)
+class Iteration:
+    """One iteration of the loop.
+
+    Attributes:
+        index: iterations done, this one included.
+        transitions: what happened in the world.
+        evolution: the three evolutions' results.
+        exploration: the chance of a random action it acted with.
+        wall_time: seconds of wall-clock time it took (acting and evolving).
+        evolution_time: of which evolving (all three evolutions).
+        simulated_time: simulated seconds it covered.
+    """
+
+    index: int
+    transitions: list[Transition]
+    evolution: Evolution
+    exploration: float
+    wall_time: float
+    evolution_time: float
+    simulated_time: float
+
+    @property
+    def satisfaction(self) -> float:
+        return float(np.mean([t.satisfaction for t in self.transitions]))
+
+
+class MDB:
+    """The Multilevel Darwinist Brain of one robot.
+
+    Args:
+        body: what the brain knows of the robot.
+        obs_dim: width of the robot's observation.
+        config: the loop's settings.
+        pbga: settings of each of the three PBGA engines.
+        seed: seed of the engines' and the brain's generators.
+        device: where the populations and memories live.
+    """
+
+    def __init__(self, body: Body, obs_dim: int, config: MDBConfig, pbga: PBGAConfig,
+                 seed: int = 0, device: str | torch.device = "cpu") -> None:
+        self.body, self.obs_dim, self.config = body, obs_dim, config
+        self.device = torch.device(device)
+        n_p, n_a = body.n_perceptions, body.n_actions
+        seeds = np.random.SeedSequence(seed).generate_state(4).tolist()
+        self.world_models = PBGA(Architecture(n_p + n_a, config.hidden, n_p), pbga, seeds[0], self.device)
+        self.internal_models = PBGA(Architecture(n_p + n_a, config.hidden, 1), pbga, seeds[1], self.device)
+        self.strategies = PBGA(Architecture(n_p, config.hidden, n_a), pbga, seeds[2], self.device)
+        dtype = pbga.torch_dtype
+        #: action-perception pairs: (perception, unit action) [n_p + n_a] -> next perception [n_p]
+        self.memory = ShortTermMemory(config.memory_capacity, n_p + n_a, n_p, config.memory_policy,
+                                      self.device, dtype)
+        #: (next perception, unit action) [n_p + n_a] -> satisfaction [1]
+        self.satisfaction_memory = ShortTermMemory(config.memory_capacity, n_p + n_a, 1, config.memory_policy,
+                                                   self.device, dtype)
+        self.generator = torch.Generator(self.device).manual_seed(seeds[3])
+        #: the current strategy; None until the first strategy evolution
+        self.strategy: Strategy | None = None
+        self.iterations = 0
+
+    @property
+    def exploration(self) -> float:
+        """The chance of a random action now."""
+        return self.config.exploration * self.config.exploration_decay ** self.iterations
+
+    def act(self, perception: np.ndarray, explore: bool = True) -> np.ndarray:
+        """The unit action ``[n_actions]`` for ``perception`` ``[n_p]``: random with the
+        exploration chance (and always before the first strategy), else the current strategy's."""
+        exploring = explore and float(torch.rand(1, generator=self.generator, device=self.device)) < self.exploration
+        if self.strategy is None or exploring:
+            unit = torch.rand(self.body.n_actions, generator=self.generator, device=self.device)
+            return unit.cpu().numpy().astype(np.float64)
+        with torch.no_grad():
+            x = torch.as_tensor(perception, dtype=self.memory.inputs.dtype, device=self.device)[None]
+            return self.strategy(x)[0].cpu().numpy().astype(np.float64)
+
+    def remember(self, transition: Transition) -> None:
+        """Store a transition's action-perception pair (the next perception continued
+        across the wrap of circular entries, see :meth:`Body.continued`) and its
+        satisfaction pair."""
+        action = transition.unit_action
+        self.memory.add(torch.as_tensor(np.concatenate([transition.perception, action])),
+                        torch.as_tensor(self.body.continued(transition.perception, transition.next_perception)))
+        self.satisfaction_memory.add(torch.as_tensor(np.concatenate([transition.next_perception, action])),
+                                     torch.tensor([transition.satisfaction]))
+
+    def evolve(self) -> Evolution:
+        """``generations_per_iteration`` generations of world models and internal models on
+        the memories, then of strategies on the current models; sets :attr:`strategy`."""
+        generations = self.config.generations_per_iteration
+        with torch.no_grad():
+            for _ in range(generations):
+                world = self.world_models.step(self.memory)
+                internal = self.internal_models.step(self.satisfaction_memory)
+            model = self.world_models.world_model()
+            fitness = self.strategy_fitness(model, self.internal_models.world_model())
+            for _ in range(generations):
+                strategy = self.strategies.step(fitness)
+            errors = self.strategies.errors.min(1).values
+            best = int(errors.argmin())
+        self.strategy = Strategy(self.strategies.population, best)
+        return Evolution(world, internal, strategy, 1.0 - float(errors[best]), model)
+
+    def strategy_fitness(self, world_model: WorldModel, internal_model: WorldModel):
+        """The strategies' fitness for this iteration: each candidate is rolled ``horizon``
+        steps through ``world_model`` from the same remembered perceptions; its error, on
+        each action it expresses, is 1 - the mean predicted satisfaction.
+
+        Returns:
+            ``fitness(phenotype, output_patterns) -> errors [P, n_actions]``.
+        """
+        remembered = self.memory.inputs[:, : self.body.n_perceptions]
+        picks = torch.randint(len(remembered), (self.config.start_perceptions,), generator=self.generator,
+                              device=self.device)
+        starts = remembered[picks]  # [B, n_p]
+
+        def score(perception: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+            if self.config.scorer == "internal_model":
+                return internal_model(torch.cat([perception, action], 1))[:, 0]
+            return self.body.predicted_satisfaction(perception, action, self.obs_dim)
+
+        def fitness(phenotype: Phenotype, output_patterns: torch.Tensor) -> torch.Tensor:
+            population, batch = len(phenotype), starts.shape[0]
+            perception = starts.expand(population, batch, -1)
+            total = torch.zeros(population * batch, dtype=starts.dtype, device=self.device)
+            for _ in range(self.config.horizon):
+                action = unit_actions(phenotype(perception), output_patterns).reshape(population * batch, -1)
+                flat = perception.reshape(population * batch, -1)
+                predicted = world_model(torch.cat([flat, action], 1))  # [P * B, n_p]
+                total += score(predicted, action)
+                perception = predicted.reshape(population, batch, -1)
+            mean = total.reshape(population, batch).mean(1) / self.config.horizon
+            return (1.0 - mean)[:, None].expand(population, self.body.n_actions)
+
+        return fitness
+
+    def iterate(self, robot: Robot) -> Iteration:
+        """One iteration: act ``steps_per_iteration`` times, remember, evolve."""
+        start = time.perf_counter()
+        exploration = self.exploration
+        transitions = []
+        for _ in range(self.config.steps_per_iteration):
+            transition = robot.step(self.act(robot.perception))
+            self.remember(transition)
+            transitions.append(transition)
+        evolving = time.perf_counter()
+        evolution = self.evolve()
+        end = time.perf_counter()
+        self.iterations += 1
+        return Iteration(self.iterations, transitions, evolution, exploration, end - start, end - evolving,
+                         robot.period * len(transitions))

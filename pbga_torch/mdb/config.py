@@ -1,0 +1,59 @@
+"""MDBConfig: the settings of the Darwinist loop, checked once when it is built."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from pbga_torch.core.checks import PROBABILITY, WIDTHS, Integer, OneOf, Real, check_settings, setting
+from pbga_torch.core.memory import POLICIES
+
+#: What scores the predicted perceptions of a candidate strategy.
+SCORERS = ("satisfaction", "internal_model")
+
+
+@dataclass(frozen=True)
+class MDBConfig:
+    """Settings of the Darwinist loop.
+
+    Attributes:
+        iterations: iterations of the loop (>= 1).
+        steps_per_iteration: actions (interaction periods) per iteration (>= 1).
+        generations_per_iteration: generations of each of the three evolutions per
+            iteration (>= 1).
+        hidden: maximum hidden layers of every network, e.g. ``(8, 8)``.
+        memory_capacity: action-perception pairs kept in the short-term memory (>= 1);
+            the satisfaction memory keeps as many.
+        memory_policy: what a new pair replaces in a full memory, ``"fifo"`` or ``"diverse"``.
+        horizon: steps a candidate strategy is rolled forward in the world model (>= 1).
+        start_perceptions: remembered perceptions each candidate starts from (>= 1).
+        scorer: what scores the predicted perceptions: ``"satisfaction"`` (the robot's
+            satisfaction function on the predicted observation) or ``"internal_model"``
+            (the evolved internal model).
+        exploration: chance of a random action at the first iteration, in [0, 1].
+        exploration_decay: factor on that chance after every iteration, in [0, 1].
+        evaluation_every: evaluate the current strategy on fresh episodes after the first
+            iteration, every this many iterations and after the last (>= 1).
+        evaluation_episodes: episodes per evaluation (>= 1), the same start poses each time.
+        evaluation_steps: the step budget of an evaluation episode (>= 1).
+        trace_steps: steps of the final trajectory on which the world model's predictions
+            are compared with the simulated perceptions (>= 2).
+    """
+
+    iterations: int = setting(200, Integer(low=1))
+    steps_per_iteration: int = setting(1, Integer(low=1))
+    generations_per_iteration: int = setting(2, Integer(low=1))
+    hidden: tuple[int, ...] = setting((8, 8), WIDTHS)
+    memory_capacity: int = setting(200, Integer(low=1))
+    memory_policy: str = setting("fifo", OneOf(POLICIES))
+    horizon: int = setting(16, Integer(low=1))
+    start_perceptions: int = setting(16, Integer(low=1))
+    scorer: str = setting("satisfaction", OneOf(SCORERS))
+    exploration: float = setting(0.5, PROBABILITY)
+    exploration_decay: float = setting(0.98, Real(0.0, 1.0))
+    evaluation_every: int = setting(100, Integer(low=1))
+    evaluation_episodes: int = setting(20, Integer(low=1))
+    evaluation_steps: int = setting(100, Integer(low=1))
+    trace_steps: int = setting(200, Integer(low=2))
+
+    def __post_init__(self) -> None:
+        check_settings(self)

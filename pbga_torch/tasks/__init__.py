@@ -1,0 +1,3 @@
+"""The ``pbga`` Hydra application (:mod:`~pbga_torch.tasks.app`), the settings it checks
+(:mod:`~pbga_torch.tasks.settings`) and one module per task: :mod:`~pbga_torch.tasks.mdb`
+and :mod:`~pbga_torch.tasks.replay`."""

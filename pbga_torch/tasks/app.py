@@ -1,0 +1,108 @@
+"""The ``pbga`` Hydra application (also ``python -m pbga_torch``).
+
+``main`` composes ``pbga_torch/configs`` (Hydra 1.3) and runs the task that ``task.name``
+names: :mod:`pbga_torch.tasks.mdb` (the default) or :mod:`pbga_torch.tasks.replay`. A
+task module has
+
+- ``GROUPS``: the top-level groups it reads besides the app's own keys;
+- ``settings(cfg)``: its checked settings (:class:`~pbga_torch.tasks.settings.ConfigError`
+  naming the key otherwise);
+- ``run(settings, logger, output_dir) -> summary``;
+- ``metrics(summary)``: the summary's headline numbers.
+
+Every setting is checked before the task starts. The run has one TensorBoard writer, the
+``logger`` group's, which also receives the hyperparameters and the metrics at the end;
+``summary.json`` goes into the run folder.
+"""
+
+from __future__ import annotations
+
+import importlib
+import logging
+import sys
+import warnings
+from collections.abc import Sequence
+from pathlib import Path
+from types import ModuleType
+from typing import Any
+
+import hydra
+from hydra import compose, initialize_config_module
+import torch
+from hydra.core.hydra_config import HydraConfig
+from hydra.utils import instantiate
+from omegaconf import DictConfig, OmegaConf
+
+from pbga_torch.tasks.settings import ConfigError, check_keys, run_config
+from pbga_torch.tasks.summary import write_summary
+from pbga_torch.tracking.tensorboard import TensorBoardLogger
+
+#: ``task.name`` -> the module of the task.
+TASKS = {"mdb": "pbga_torch.tasks.mdb", "replay": "pbga_torch.tasks.replay"}
+
+# configs/hydra/launcher/*.yaml carry the plugins' own names on purpose (hydra/launcher=joblib
+# picks the project's settings) and are complete configs, so Hydra's notice that it also
+# checks them against the plugins' schemas is only noise.
+warnings.filterwarnings("ignore", message=r"\s*'hydra/launcher/\w+' is validated against ConfigStore schema")
+
+log = logging.getLogger(__name__)
+
+
+def compose_config(overrides: Sequence[str] = ()) -> DictConfig:
+    """The app's config with ``overrides`` (``"key=value"``, as on the command line),
+    composed as ``pbga`` would compose it: for scripts, notebooks and tests."""
+    with initialize_config_module(version_base="1.3", config_module="pbga_torch.configs"):
+        return compose("config", overrides=list(overrides))
+
+
+def task_module(cfg: DictConfig) -> ModuleType:
+    """The module of the task ``cfg.task.name``, with the top-level keys checked against it."""
+    name = cfg.task.name
+    if name not in TASKS:
+        raise ConfigError(f"task.name must be one of {list(TASKS)}, got {name!r}")
+    module = importlib.import_module(TASKS[name])
+    check_keys(cfg, name, module.GROUPS)
+    return module
+
+
+def open_logger(cfg: DictConfig, output_dir: Path) -> TensorBoardLogger:
+    """The ``logger`` group instantiated to write under ``output_dir/tensorboard``."""
+    try:
+        return instantiate(cfg.logger, log_dir=str(output_dir / "tensorboard"))
+    except Exception as error:  # Hydra wraps every failure to import or call the target.
+        message = str(error.__cause__ if error.__cause__ is not None else error)
+        raise ConfigError(message if message.startswith("logger.") else f"logger: {message}") from None
+
+
+def hyperparameters(cfg: DictConfig) -> dict[str, Any]:
+    """The run's task, seed and every setting the command line overrode (for the HParams tab)."""
+    hydra_cfg = HydraConfig.get()
+    choices = hydra_cfg.runtime.choices
+    values: dict[str, Any] = {"task": cfg.task.name, "seed": cfg.seed}
+    for override in hydra_cfg.overrides.task:
+        key = override.split("=", 1)[0].lstrip("+~")
+        value = choices[key] if key in choices else OmegaConf.select(cfg, key)
+        values[key] = value if isinstance(value, (int, float, str, bool)) else str(value)
+    return values
+
+
+@hydra.main(version_base="1.3", config_path="pkg://pbga_torch.configs", config_name="config")
+def main(cfg: DictConfig) -> None:
+    output_dir = Path(HydraConfig.get().runtime.output_dir)
+    try:
+        task = task_module(cfg)
+        settings = task.settings(cfg)
+        logger = open_logger(cfg, output_dir)
+    except ConfigError as error:
+        # A bad setting is the user's to mend: its message, not a traceback.
+        print(f"pbga: error: {error}", file=sys.stderr)
+        raise SystemExit(2) from None
+    torch.set_num_threads(run_config(cfg).threads)
+    with logger:
+        summary = task.run(settings, logger, output_dir)
+        write_summary(output_dir, summary)
+        metrics = task.metrics(summary)
+        logger.hparams(hyperparameters(cfg), {f"summary/{key}": value for key, value in metrics.items()})
+    for key, value in metrics.items():
+        log.info("%s = %.4g", key, value)
+    log.info("results in %s", output_dir)

@@ -1,0 +1,99 @@
+"""Matplotlib figures of a run: speciation over time and world-model predictions.
+
+Figures are plain ``matplotlib.figure.Figure`` objects drawn by the Agg canvas, so no
+display and no pyplot state are involved; :func:`save_png` writes one to a file.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+
+def species_area(iterations: Sequence[int], species: Sequence[dict[str, int]], title: str) -> Figure:
+    """Stacked area of the individuals of each output pattern over time.
+
+    Args:
+        iterations: ``[T]`` the x axis.
+        species: ``[T]`` counts per output pattern (``GenerationStats.species``).
+        title: the figure's title.
+    """
+    patterns = sorted({p for counts in species for p in counts}, key=lambda p: (p.count("1"), p))
+    counts = np.array([[c.get(p, 0) for c in species] for p in patterns])
+    figure = _figure((8, 4))
+    axes = figure.subplots()
+    axes.stackplot(np.asarray(iterations), counts, labels=patterns)
+    axes.set_xlabel("iteration")
+    axes.set_ylabel("individuals")
+    axes.set_title(title)
+    axes.margins(x=0)
+    axes.legend(title="output pattern", loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize="small")
+    figure.tight_layout()
+    return figure
+
+
+def predictions(times: np.ndarray, simulated: np.ndarray, predicted: np.ndarray, names: Sequence[str], title: str,
+                xlabel: str = "simulated time (s)", labels: tuple[str, str] = ("simulated", "world model"),
+                unit_range: bool = True) -> Figure:
+    """The world model's predictions against the real or simulated values, one panel per
+    output (the paper's Figure 6).
+
+    Args:
+        times: ``[T]`` the x axis (simulated seconds, or pairs of a replayed log).
+        simulated: ``[T, n]`` the values the simulation (or the log) gave.
+        predicted: ``[T, n]`` what the model predicted for them.
+        names: ``[n]`` the outputs' names.
+        title: the figure's title.
+        xlabel: the x axis's label.
+        labels: the legend of the two lines, real first.
+        unit_range: values are in [0, 1] (the y axes span it), else in their own unit.
+    """
+    figure = _figure((9, 1.8 * len(names) + 0.8))
+    panels = np.atleast_1d(figure.subplots(len(names), 1, sharex=True))
+    for k, (axes, name) in enumerate(zip(panels, names)):
+        axes.plot(times, simulated[:, k], color="black", linewidth=1.2, label=labels[0])
+        axes.plot(times, predicted[:, k], color="tab:red", linewidth=1.0, linestyle="--", label=labels[1])
+        mse = float(np.mean((predicted[:, k] - simulated[:, k]) ** 2))
+        axes.set_ylabel(name)
+        if unit_range:
+            axes.set_ylim(-0.05, 1.05)
+        axes.set_title(f"MSE {mse:.4f}", fontsize="small", loc="right")
+    panels[0].legend(loc="upper left", fontsize="small", ncol=2)
+    panels[-1].set_xlabel(xlabel)
+    figure.suptitle(title)
+    figure.tight_layout()
+    return figure
+
+
+def curves(iterations: Sequence[int], series: dict[str, Sequence[float]], ylabel: str, title: str,
+           log_scale: bool = False) -> Figure:
+    """Lines over iterations, one per named series (errors, satisfaction, success)."""
+    figure = _figure((8, 3.5))
+    axes = figure.subplots()
+    for name, values in series.items():
+        axes.plot(np.asarray(iterations), np.asarray(values, dtype=float), label=name)
+    if log_scale:
+        axes.set_yscale("log")
+    axes.set_xlabel("iteration")
+    axes.set_ylabel(ylabel)
+    axes.set_title(title)
+    axes.legend(fontsize="small")
+    figure.tight_layout()
+    return figure
+
+
+def save_png(figure: Figure, path: str | Path) -> Path:
+    """Write ``figure`` to ``path`` as a PNG; returns the path."""
+    path = Path(path)
+    figure.savefig(path, format="png", dpi=110)
+    return path
+
+
+def _figure(size: tuple[float, float]) -> Figure:
+    figure = Figure(figsize=size)
+    FigureCanvasAgg(figure)
+    return figure

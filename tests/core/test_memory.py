@@ -1,0 +1,108 @@
+import pytest
+import torch
+
+import pbga_torch as pb
+
+
+def pairs(n: int, seed: int = 0) -> tuple[torch.Tensor, torch.Tensor]:
+    generator = torch.Generator().manual_seed(seed)
+    return torch.rand(n, 3, generator=generator), torch.rand(n, 2, generator=generator)
+
+
+def snapshot(memory: pb.ShortTermMemory) -> dict:
+    return memory.state_dict()
+
+
+def assert_same(a: dict, b: dict) -> None:
+    assert a.keys() == b.keys()
+    for key in a:
+        if isinstance(a[key], torch.Tensor):
+            assert torch.equal(a[key], b[key]), key
+        else:
+            assert a[key] == b[key], key
+
+
+def test_single_pairs_and_batches_are_stored():
+    memory = pb.ShortTermMemory(capacity=10, n_inputs=3, n_outputs=2)
+    x, y = pairs(4)
+    memory.add(x[0], y[0])
+    memory.add(x[1:], y[1:])
+    assert len(memory) == 4
+    assert torch.equal(memory.inputs, x) and torch.equal(memory.targets, y)
+
+
+def test_fifo_replaces_the_oldest_pairs():
+    memory = pb.ShortTermMemory(capacity=5, n_inputs=3, n_outputs=2, policy="fifo")
+    x, y = pairs(12)
+    for i in range(7):
+        memory.add(x[i], y[i])
+    assert len(memory) == 5
+    assert {tuple(r) for r in memory.inputs.tolist()} == {tuple(r) for r in x[2:7].tolist()}
+    memory.add(x[7:12], y[7:12])
+    assert {tuple(r) for r in memory.inputs.tolist()} == {tuple(r) for r in x[7:12].tolist()}
+
+
+def test_a_batch_larger_than_the_capacity_keeps_its_last_pairs():
+    memory = pb.ShortTermMemory(capacity=3, n_inputs=3, n_outputs=2)
+    x, y = pairs(8)
+    memory.add(x, y)
+    assert {tuple(r) for r in memory.inputs.tolist()} == {tuple(r) for r in x[5:].tolist()}
+
+
+def test_diverse_replaces_the_most_similar_stored_pair():
+    memory = pb.ShortTermMemory(capacity=3, n_inputs=1, n_outputs=1, policy="diverse")
+    memory.add(torch.tensor([[0.0], [0.5], [1.0]]), torch.tensor([[0.0], [0.5], [1.0]]))
+    memory.add(torch.tensor([0.45]), torch.tensor([0.5]))
+    assert sorted(memory.inputs.squeeze(1).tolist()) == pytest.approx([0.0, 0.45, 1.0])
+    # A run of near-duplicates keeps replacing one slot: the rare pairs stay.
+    for value in torch.linspace(0.4, 0.6, 20):
+        memory.add(value[None], value[None])
+    kept = sorted(memory.inputs.squeeze(1).tolist())
+    assert kept[0] == 0.0 and kept[2] == 1.0
+
+
+@pytest.mark.parametrize(
+    "inputs, targets, message",
+    [
+        (torch.zeros(4), torch.zeros(2), r"inputs must have shape \[3\] or \[B, 3\], got \[4\]"),
+        (torch.zeros(2, 3), torch.zeros(2, 5), r"targets must have shape \[2\] or \[B, 2\], got \[2, 5\]"),
+        (torch.zeros(1, 2, 3), torch.zeros(2), r"inputs must have shape .* got \[1, 2, 3\]"),
+        (torch.zeros(3, 3), torch.zeros(2, 2), "same number of pairs, got 3 inputs and 2 targets"),
+        (torch.tensor([[0.0, float("nan"), 0.0]]), torch.zeros(1, 2), r"inputs holds non-finite .* \[\[0, 1\]\]"),
+        (torch.zeros(2, 3), torch.tensor([[0.0, 0.0], [float("inf"), 0.0]]), r"targets holds non-finite .* \[\[1, 0\]\]"),
+    ],
+)
+@pytest.mark.parametrize("policy", ["fifo", "diverse"])
+def test_bad_pairs_are_refused_and_nothing_is_stored(inputs, targets, message, policy):
+    memory = pb.ShortTermMemory(capacity=4, n_inputs=3, n_outputs=2, policy=policy)
+    memory.add(*pairs(2))
+    before = snapshot(memory)
+    with pytest.raises(ValueError, match=message):
+        memory.add(inputs, targets)
+    assert_same(snapshot(memory), before)
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        (dict(capacity=0), "capacity must be an integer >= 1, got 0"),
+        (dict(n_inputs=0), "n_inputs must be an integer >= 1"),
+        (dict(n_outputs=2.5), "n_outputs must be an integer >= 1, got 2.5"),
+        (dict(policy="lifo"), r"policy must be one of \['fifo', 'diverse'\], got 'lifo'"),
+    ],
+)
+def test_invalid_settings_are_refused(kwargs, message):
+    settings = dict(capacity=4, n_inputs=3, n_outputs=2) | kwargs
+    with pytest.raises(ValueError, match=message):
+        pb.ShortTermMemory(**settings)
+
+
+def test_state_dict_round_trip():
+    memory = pb.ShortTermMemory(capacity=4, n_inputs=3, n_outputs=2)
+    memory.add(*pairs(6))
+    restored = pb.ShortTermMemory.from_state_dict(memory.state_dict())
+    assert_same(restored.state_dict(), memory.state_dict())
+    x, y = pairs(1, seed=3)
+    memory.add(x, y)
+    restored.add(x, y)
+    assert_same(restored.state_dict(), memory.state_dict())

@@ -1,0 +1,91 @@
+import math
+
+import torch
+
+import pbga_torch as pb
+from pbga_torch.core.variation import bernoulli_positions, reproduce
+from tests.populations import random_population
+
+ARCH = pb.Architecture(n_inputs=3, hidden=(6, 6), n_outputs=3)
+NO_VARIATION = dict(crossover_rate=0.0, promoter_crossover_rate=0.0, mutation_rate=0.0, promoter_mutation_rate=0.0)
+
+
+def offspring(seed: int = 0, n: int = 2000, **rates) -> tuple[pb.Population, pb.Population, torch.Tensor]:
+    population = random_population(ARCH, 40, seed=seed)
+    generator = torch.Generator().manual_seed(seed)
+    parents = torch.randint(0, 40, (n, 2), generator=generator)
+    config = pb.PBGAConfig(**(NO_VARIATION | rates))
+    return population, reproduce(population, parents, config, generator), parents
+
+
+def test_without_variation_an_offspring_is_its_first_parent():
+    population, children, parents = offspring()
+    assert torch.equal(children.genes, population.genes[parents[:, 0]])
+    assert torch.equal(children.promoters, population.promoters[parents[:, 0]])
+
+
+def test_crossover_takes_each_unit_whole_from_one_parent():
+    population, children, parents = offspring(crossover_rate=1.0)
+    unit = ARCH.layout.gene_unit
+    from_first = children.genes == population.genes[parents[:, 0]]
+    from_second = children.genes == population.genes[parents[:, 1]]
+    assert (from_first | from_second).all()
+    distinct = parents[:, 0] != parents[:, 1]
+    for u in range(ARCH.layout.n_units):
+        genes = unit == u
+        assert (from_first[distinct][:, genes].all(1) | from_second[distinct][:, genes].all(1)).all()
+    share_second = (~from_first[distinct]).float().mean()
+    assert abs(share_second - 0.5) < 0.02
+    assert torch.equal(children.promoters, population.promoters[parents[:, 0]])  # promoters uncrossed
+
+
+def test_promoter_rates_are_separate_from_the_other_genes():
+    population, children, parents = offspring(promoter_crossover_rate=1.0, promoter_mutation_rate=0.0)
+    assert torch.equal(children.genes, population.genes[parents[:, 0]])
+    first, second = population.promoters[parents[:, 0]], population.promoters[parents[:, 1]]
+    assert ((children.promoters == first) | (children.promoters == second)).all()
+    assert (children.promoters != first).any()
+
+
+def test_mutation_rates_match_their_settings():
+    population, children, parents = offspring(mutation_rate=0.2, promoter_mutation_rate=0.05, mutation_scale=0.3)
+    changed = children.genes != population.genes[parents[:, 0]]
+    flipped = children.promoters != population.promoters[parents[:, 0]]
+    n_genes, n_promoters = changed.numel(), flipped.numel()
+    assert abs(changed.float().mean() - 0.2) < 4 * math.sqrt(0.2 * 0.8 / n_genes)
+    assert abs(flipped.float().mean() - 0.05) < 4 * math.sqrt(0.05 * 0.95 / n_promoters)
+    steps = (children.genes - population.genes[parents[:, 0]])[changed]
+    assert abs(steps.std() - 0.3) < 0.01 and abs(steps.mean()) < 0.01
+
+
+def test_promoter_mutation_is_a_symmetric_flip():
+    population = random_population(ARCH, 40, seed=1)
+    population.promoters[:20] = True
+    population.promoters[20:] = False
+    generator = torch.Generator().manual_seed(1)
+    parents = torch.arange(40).repeat(100)[:, None].expand(-1, 2)
+    config = pb.PBGAConfig(**(NO_VARIATION | dict(promoter_mutation_rate=0.1)))
+    children = reproduce(population, parents, config, generator)
+    on_to_off = (~children.promoters[parents[:, 0] < 20]).float().mean()
+    off_to_on = children.promoters[parents[:, 0] >= 20].float().mean()
+    assert abs(on_to_off - 0.1) < 0.01 and abs(off_to_on - 0.1) < 0.01
+
+
+def test_bernoulli_positions_are_independent_trials():
+    generator = torch.Generator().manual_seed(2)
+    n, p, repeats = 1000, 0.03, 400
+    hits = torch.zeros(n)
+    counts = []
+    for _ in range(repeats):
+        positions = bernoulli_positions(n, p, generator, torch.device("cpu"))
+        assert len(positions.unique()) == len(positions) and positions.min() >= 0 and positions.max() < n
+        hits[positions] += 1
+        counts.append(len(positions))
+    counts = torch.tensor(counts, dtype=torch.float64)
+    assert abs(counts.mean() - n * p) < 4 * math.sqrt(n * p * (1 - p) / repeats)
+    assert abs(counts.var() / (n * p * (1 - p)) - 1) < 0.25  # binomial spread
+    # every position equally likely: first and second halves, and the last position
+    assert abs(hits[: n // 2].sum() - hits[n // 2 :].sum()) < 4 * math.sqrt(hits.sum())
+    assert hits[-1] > 0
+    assert len(bernoulli_positions(50, 0.0, generator, torch.device("cpu"))) == 0
+    assert torch.equal(bernoulli_positions(5, 1.0, generator, torch.device("cpu")), torch.arange(5))

@@ -1,0 +1,215 @@
+"""The Darwinist loop: on a tiny robot on a line for its logic, and briefly on each MuJoCo robot."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+
+import pbga_torch as pb
+import pbga_torch.envs  # noqa: F401  (registers the robots)
+from pbga_torch.envs import hermes, pioneer
+from pbga_torch.mdb import MDB, Body, MDBConfig, Robot, Transition, evaluate, trace
+
+
+class LineRobot(gym.Env):
+    """A robot on a line in [0, 1] that moves up to 0.08 per period; it is satisfied at the
+    middle and succeeds within 0.05 of it."""
+
+    period = 0.5
+    observation_space = gym.spaces.Box(0.0, 1.0, (1,), np.float32)
+    action_space = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.position = self.np_random.uniform(0.0, 1.0)
+        self.steps = 0
+        return self._observe()
+
+    def step(self, action):
+        self.position = float(np.clip(self.position + 0.08 * np.clip(action[0], -1, 1), 0.0, 1.0))
+        self.steps += 1
+        obs, info = self._observe()
+        return obs, float(line_satisfaction(obs)), info["reached"], self.steps >= 40, info
+
+    def _observe(self):
+        return np.array([self.position], dtype=np.float32), {"reached": abs(self.position - 0.5) < 0.05}
+
+
+def line_satisfaction(obs):
+    return 1.0 - 2.0 * abs(obs[..., 0] - 0.5)
+
+
+LINE_BODY = Body((0,), 1, line_satisfaction, success="reached")
+
+SMALL = pb.PBGAConfig(population=100)
+
+
+def line_brain(seed: int = 0, **settings) -> tuple[MDB, Robot]:
+    config = MDBConfig(**{"iterations": 40, "generations_per_iteration": 4, "start_perceptions": 8, "horizon": 4,
+                          "exploration": 0.3, **settings})
+    return MDB(LINE_BODY, 1, config, SMALL, seed=seed), Robot(LineRobot(), LINE_BODY, seed=seed)
+
+
+def memory_mse(model: pb.WorldModel, memory: pb.ShortTermMemory) -> float:
+    with torch.no_grad():
+        return float((model(memory.inputs) - memory.targets).square().mean())
+
+
+def test_iterations_fill_memory_and_world_models_learn():
+    brain, robot = line_brain()
+    first = brain.iterate(robot)
+    early_model = brain.world_models.world_model()
+    for _ in range(39):
+        last = brain.iterate(robot)
+    assert len(brain.memory) == len(brain.satisfaction_memory) == 40
+    assert first.index == 1 and last.index == brain.iterations == 40
+    assert memory_mse(brain.world_models.world_model(), brain.memory) < 0.5 * memory_mse(early_model, brain.memory)
+    assert brain.world_models.generation == 40 * brain.config.generations_per_iteration
+    assert last.simulated_time == pytest.approx(0.5)
+    assert 0.0 < last.evolution_time <= last.wall_time
+    assert 0.0 <= last.evolution.predicted_satisfaction <= 1.0
+
+
+def test_memories_hold_action_perception_and_satisfaction_pairs():
+    brain, robot = line_brain()
+    iteration = brain.iterate(robot)
+    step = iteration.transitions[0]
+    expected = torch.tensor(np.concatenate([step.perception, step.unit_action]), dtype=torch.float32)
+    torch.testing.assert_close(brain.memory.inputs[0], expected)
+    torch.testing.assert_close(brain.memory.targets[0], torch.as_tensor(step.next_perception))
+    torch.testing.assert_close(brain.satisfaction_memory.targets[0, 0],
+                               torch.tensor(float(line_satisfaction(step.next_perception))))
+
+
+def test_exploration_decays_and_the_strategy_acts_in_the_unit_interval():
+    brain, robot = line_brain(exploration=0.8, exploration_decay=0.5)
+    assert brain.exploration == pytest.approx(0.8)
+    brain.iterate(robot)
+    brain.iterate(robot)
+    assert brain.exploration == pytest.approx(0.2)
+    actions = np.array([brain.act(np.array([p]), explore=False) for p in np.linspace(0, 1, 11)])
+    assert actions.shape == (11, 1) and np.all((actions >= 0) & (actions <= 1))
+
+
+def test_greedy_acting_leaves_the_random_stream_alone():
+    brain, robot = line_brain()
+    brain.iterate(robot)
+    state = brain.generator.get_state()
+    evaluate(brain, LineRobot(), episodes=2, max_steps=5, seed=7)
+    assert torch.equal(state, brain.generator.get_state())
+
+
+def test_a_seed_gives_the_same_run_again():
+    runs = []
+    for _ in range(2):
+        brain, robot = line_brain(seed=3)
+        errors = [brain.iterate(robot).evolution.world_model.best_error for _ in range(5)]
+        runs.append(torch.stack(errors))
+    torch.testing.assert_close(runs[0], runs[1], rtol=0, atol=0)
+
+
+def test_strategies_learn_to_reach_the_middle():
+    brain, robot = line_brain()
+    env = LineRobot()
+    brain.iterate(robot)
+    early = evaluate(brain, env, episodes=20, max_steps=30, seed=100)
+    for _ in range(39):
+        brain.iterate(robot)
+    late = evaluate(brain, env, episodes=20, max_steps=30, seed=100)
+    assert late.success == 1.0 and late.satisfaction > early.satisfaction
+
+
+def test_the_internal_model_can_score_strategies():
+    brain, robot = line_brain(scorer="internal_model")
+    for _ in range(40):
+        iteration = brain.iterate(robot)
+    assert brain.internal_models.generation == 40 * brain.config.generations_per_iteration
+    # It explains at least half of the satisfaction's variance (6 seeds: 0.03-0.43 of it).
+    variance = float(brain.satisfaction_memory.targets.var(unbiased=False))
+    assert memory_mse(brain.internal_models.world_model(), brain.satisfaction_memory) < 0.5 * variance
+    assert 0.0 <= iteration.evolution.predicted_satisfaction <= 1.0
+
+
+def test_trace_compares_predictions_with_the_simulation():
+    brain, robot = line_brain()
+    for _ in range(30):
+        brain.iterate(robot)
+    before = len(brain.memory)
+    path = trace(brain, Robot(LineRobot(), LINE_BODY, seed=9), 12)
+    assert path.perceptions.shape == path.predictions.shape == (12, 1)
+    np.testing.assert_allclose(path.times, 0.5 * np.arange(1, 13))
+    assert path.errors.shape == (1,) and path.errors[0] < 0.005
+    assert len(brain.memory) == before
+
+
+def test_predicted_satisfaction_reads_the_action_back_where_the_body_says():
+    body = Body(tuple(range(4)), 2, pioneer.satisfaction, action_feedback=(20, 21))
+    perception = torch.tensor([[0.2, 0.9, 0.9, 1 / 6]])
+    forward = body.predicted_satisfaction(perception, torch.tensor([[1.0, 0.5]]), 22)
+    still = body.predicted_satisfaction(perception, torch.tensor([[0.5, 0.5]]), 22)
+    assert float(forward - still) == pytest.approx(1 / 3, abs=1e-6)
+
+
+@pytest.mark.parametrize(
+    ("setting", "value", "message"),
+    [
+        ("iterations", 0, "MDBConfig.iterations must be an integer >= 1"),
+        ("exploration", 1.5, "MDBConfig.exploration must be a probability in [0, 1]"),
+        ("scorer", "oracle", "MDBConfig.scorer must be one of"),
+        ("memory_policy", "lifo", "MDBConfig.memory_policy must be one of"),
+        ("hidden", (8, 0), "MDBConfig.hidden[1] must be an integer >= 1, got 0"),
+    ],
+)
+def test_config_errors_name_the_setting(setting, value, message):
+    with pytest.raises(ValueError, match=message.replace("[", r"\[").replace("]", r"\]")):
+        MDBConfig(**{setting: value})
+
+
+def test_circular_perceptions_continue_across_the_wrap():
+    body = Body((0, 1), 1, hermes.satisfaction, circular=(1,))
+    across_up = body.continued(np.array([0.5, 0.98]), np.array([0.4, 0.03]))
+    across_down = body.continued(np.array([0.5, 0.02]), np.array([0.4, 0.97]))
+    inside = body.continued(np.array([0.5, 0.40]), np.array([0.4, 0.45]))
+    np.testing.assert_allclose(across_up, [0.4, 1.0])
+    np.testing.assert_allclose(across_down, [0.4, 0.0])
+    np.testing.assert_allclose(inside, [0.4, 0.45])
+
+
+def test_the_memory_holds_continued_targets():
+    body = Body((0,), 1, line_satisfaction, circular=(0,))
+    brain = MDB(body, 1, MDBConfig(), SMALL)
+    brain.remember(Transition(np.array([0.95]), np.array([1.0]), np.array([0.05]), 0.5, False, False))
+    torch.testing.assert_close(brain.memory.targets[0], torch.tensor([1.0]))
+
+
+def test_body_needs_one_feedback_index_per_action():
+    with pytest.raises(ValueError, match="Body.action_feedback"):
+        Body((0, 1, 2, 3), 2, pioneer.satisfaction, action_feedback=(20,))
+    with pytest.raises(ValueError, match="Body.circular must be perception indices"):
+        Body((0, 1), 1, hermes.satisfaction, circular=(5,))
+
+
+@pytest.mark.parametrize(
+    ("env_id", "body", "obs_dim"),
+    [
+        ("pbga_torch/Hermes-v0", Body((0, 1), 1, hermes.satisfaction, success="reached", circular=(1,)), 8),
+        ("pbga_torch/Pioneer-v0", Body((0, 1, 2, 3), 2, pioneer.satisfaction, (20, 21)), 22),
+    ],
+    ids=["hermes", "pioneer"],
+)
+def test_a_short_run_on_each_robot(env_id, body, obs_dim):
+    config = MDBConfig(iterations=12, start_perceptions=8, horizon=4, memory_capacity=10)
+    brain = MDB(body, obs_dim, config, pb.PBGAConfig(population=40), seed=1)
+    robot = Robot(gym.make(env_id), body, seed=1)
+    brain.iterate(robot)
+    early_model = brain.world_models.world_model()
+    iterations = [brain.iterate(robot) for _ in range(11)]
+    assert len(brain.memory) == 10
+    assert memory_mse(brain.world_models.world_model(), brain.memory) < memory_mse(early_model, brain.memory)
+    assert iterations[-1].simulated_time == pytest.approx(robot.period)
+    assert brain.world_models.world_model().n_outputs == len(body.perception)
+    result = evaluate(brain, gym.make(env_id), episodes=2, max_steps=3, seed=0)
+    assert result.steps == 3 and 0.0 <= result.satisfaction <= 1.0
+    assert (result.success is None) == (body.success is None)

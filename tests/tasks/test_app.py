@@ -1,0 +1,212 @@
+"""The Hydra application: composition, config checks, the main command and a joblib sweep."""
+
+from __future__ import annotations
+
+import json
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import onnxruntime
+import pytest
+import torch
+from hydra import compose, initialize_config_module
+from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+from pbga_torch.tasks import mdb
+from pbga_torch.tasks.app import compose_config, task_module
+from pbga_torch.tasks.settings import ConfigError, run_config
+
+#: settings that make a run take seconds
+TINY = ["mdb.iterations=3", "pbga.population=30", "mdb.evaluation_episodes=2", "mdb.evaluation_steps=3",
+        "mdb.trace_steps=5", "mdb.start_perceptions=4", "mdb.horizon=2", "progress=none"]
+PBGA = Path(sys.executable).with_name("pbga")
+README = Path(__file__).resolve().parents[2] / "README.md"
+
+
+def readme_main_command() -> list[str]:
+    """The README's main command: the first ``pbga`` command of its shell blocks, as words."""
+    blocks = re.findall(r"```(?:bash|sh|console)\n(.*?)```", README.read_text(), re.S)
+    commands = [m.group(1).split() for block in blocks
+                for m in re.finditer(r"(?:^|&&)\s*(pbga\b[^#&\n]*)", block, re.M)]
+    assert commands, "README.md shows no `pbga` command"
+    return commands[0]
+
+
+def composed(*overrides: str):
+    return compose_config(overrides)
+
+
+def test_defaults_compose_into_checked_settings():
+    cfg = composed()
+    settings = mdb.settings(cfg)
+    assert cfg.task.name == "mdb" and cfg.task.subject == "hermes"
+    assert settings.robot.name == "hermes" and settings.robot.success == "reached"
+    assert settings.robot.perception_indices == (0, 1)
+    assert settings.robot.body(settings.robot.make_env()).circular == (1,)
+    assert settings.mdb.hidden == (8, 8) and settings.mdb.iterations == 200
+    assert settings.pbga.population == 400
+    assert (settings.run.seed, settings.run.device, settings.run.threads) == (0, "cpu", 1)
+    assert settings.robot.satisfaction(np.array([0.0, 0.5] + [1.0] * 6)) == pytest.approx(1.0)
+
+
+def test_the_pioneer_reads_its_speeds_back_and_keeps_its_wall_distance():
+    cfg = composed("robot=pioneer", "robot.env_kwargs.wall_distance=0.8")
+    robot = mdb.settings(cfg).robot
+    body = robot.body(robot.make_env())
+    assert body.perception == (0, 1, 2, 3) and body.action_feedback == (20, 21) and body.n_actions == 2
+    assert robot.satisfaction.keywords == {"wall_distance": 0.8, "side": "right"}
+
+
+@pytest.mark.parametrize(
+    ("override", "message"),
+    [
+        ("pbga.mutation_rate=2.0", r"pbga\.mutation_rate must be a probability in \[0, 1\], got 2\.0"),
+        ("pbga.population=1", r"pbga\.population must be an integer >= 2"),
+        ("mdb.iterations=0", r"mdb\.iterations must be an integer >= 1, got 0"),
+        ("mdb.scorer=oracle", r"mdb\.scorer must be one of"),
+        ("+mdb.speed=3", r"mdb\.speed is not a setting"),
+        ("+speed=3", r"speed is not read by task mdb"),
+        ("robot.perception=pbga_torch.envs.hermes.NOWHERE", r"robot\.perception must be a dotted path"),
+        ("robot.env=Nowhere-v0", r"robot\.env must be a registered gymnasium id"),
+        ("robot.circular=pbga_torch.envs.hermes.NOWHERE", r"robot\.circular must be a dotted path"),
+    ],
+)
+def test_a_bad_value_stops_with_an_error_naming_the_key(override, message):
+    cfg = composed(override)
+    with pytest.raises(ConfigError, match=message):
+        task_module(cfg).settings(cfg)
+
+
+def test_a_refused_env_argument_names_the_key():
+    with pytest.raises(ConfigError, match=r"robot\.env_kwargs: period must be a number in \[0\.01, 10\]"):
+        mdb.settings(composed("robot.env_kwargs.period=100"))
+
+
+@pytest.mark.parametrize(
+    ("override", "message"),
+    [("seed=-1", r"^seed must be an integer >= 0"), ("threads=0", r"^threads must be an integer >= 1"),
+     ("progress=sometimes", r"^progress must be one of \['auto', 'bar', 'log', 'none'\]"),
+     ("device=tpu9", r"^device must name")],
+)
+def test_shared_settings_are_checked(override, message):
+    with pytest.raises(ConfigError, match=message):
+        run_config(composed(override))
+
+
+@pytest.mark.parametrize(
+    ("launcher", "target", "setting"),
+    [
+        ("joblib", "hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher", ("n_jobs", 2)),
+        ("submitit_slurm", "hydra_plugins.hydra_submitit_launcher.submitit_launcher.SlurmLauncher",
+         ("cpus_per_task", 2)),
+        ("ray", "hydra_plugins.hydra_ray_launcher.ray_launcher.RayLauncher", ("ray", {"init": {"address": None},
+                                                                                  "remote": {"num_cpus": 2}})),
+    ],
+)
+@pytest.mark.filterwarnings("ignore:\\s*'hydra/launcher/\\w+' is validated against ConfigStore schema")
+def test_launcher_configs_are_ready(launcher, target, setting):
+    with initialize_config_module(version_base="1.3", config_module="pbga_torch.configs"):
+        cfg = compose("config", overrides=[f"hydra/launcher={launcher}"], return_hydra_config=True)
+    assert cfg.hydra.launcher._target_ == target
+    assert cfg.hydra.launcher[setting[0]] == setting[1]
+
+
+def read_events(folder: Path) -> EventAccumulator:
+    events = EventAccumulator(str(folder), size_guidance={"scalars": 0, "images": 0, "tensors": 0})
+    events.Reload()
+    return events
+
+
+@pytest.mark.slow
+def test_the_readme_main_command_writes_models_summary_figures_and_events(tmp_path):
+    program, *arguments = readme_main_command()
+    assert program == "pbga"
+    result = subprocess.run([str(PBGA), *arguments, *TINY, f"hydra.run.dir={tmp_path}"], capture_output=True,
+                            text=True, timeout=300)
+    assert result.returncode == 0, result.stderr[-3000:]
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["run"] == {"task": "mdb", "robot": "hermes", "seed": 0, "iterations": 3, "memory_size": 3,
+                              "threads": 1}
+    assert [e["iteration"] for e in summary["evaluations"]] == [1, 3]
+    assert summary["timing"]["real_time_factor"] > 0
+    assert all(m.startswith("3-") for m in summary["world_model"]["modules"])
+    for name in ("predictions", "world_model_errors", "species_world_model", "species_internal_model",
+                 "species_strategy"):
+        assert (tmp_path / f"{name}.png").read_bytes()[:4] == b"\x89PNG"
+    state = torch.load(tmp_path / "world_model.pt")
+    assert all(k.startswith("networks.") for k in state)
+    session = onnxruntime.InferenceSession(str(tmp_path / "world_model.onnx"))
+    prediction = session.run(None, {"perception": np.full((5, 3), 0.5, dtype=np.float32)})[0]
+    assert prediction.shape == (5, 2)
+    assert len(list((tmp_path / "tensorboard").iterdir())) == 1  # one writer per run
+    events = read_events(tmp_path / "tensorboard")
+    scalars = events.Tags()["scalars"]
+    assert [e.step for e in events.Scalars("world_model/best_error/1")] == [1, 2, 3]
+    assert {"world_model/species/11", "strategy/species/1", "internal_model/expressed/hidden",
+            "mdb/satisfaction", "task/success", "time/real_time_factor", "summary/task/success_last"} <= set(scalars)
+    assert not {"summary/run/seed", "summary/timing/threads", "summary/seed"} & set(scalars)
+    assert {"figures/predictions", "figures/species_world_model"} <= set(events.Tags()["images"])
+    assert "world_model/modules/text_summary" in events.Tags()["tensors"]
+    layout = layout_charts(events)
+    assert layout["world_model"]["species (individuals per output pattern)"] == ["^world_model/species/"]
+    assert layout["strategy"]["best error per output"] == ["^strategy/best_error/"]
+
+
+def layout_charts(events: EventAccumulator) -> dict[str, dict[str, list[str]]]:
+    """The custom-scalars layout of a run: category -> chart title -> tag regexes."""
+    from tensorboard.plugins.custom_scalar import layout_pb2
+
+    layout = layout_pb2.Layout()
+    layout.ParseFromString(events.Tensors("custom_scalars__config__")[0].tensor_proto.string_val[0])
+    return {c.title: {chart.title: list(chart.multiline.tag) for chart in c.chart} for c in layout.category}
+
+
+@pytest.mark.slow
+def test_the_main_command_refuses_a_bad_value_naming_it(tmp_path):
+    result = subprocess.run([str(PBGA), "mdb.iterations=0", f"hydra.run.dir={tmp_path}"], capture_output=True,
+                            text=True, timeout=120)
+    assert result.returncode == 2
+    assert result.stderr.strip().splitlines()[-1] == "pbga: error: mdb.iterations must be an integer >= 1, got 0"
+    assert "Traceback" not in result.stderr
+
+
+@pytest.mark.slow
+def test_a_run_outside_a_terminal_logs_its_progress(tmp_path):
+    result = subprocess.run([str(PBGA), *TINY, "progress=auto", "progress_every=2", f"hydra.run.dir={tmp_path}"],
+                            capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr[-3000:]
+    lines = [line for line in (tmp_path / "app.log").read_text().splitlines() if "MDB hermes" in line]
+    assert [re.search(r"MDB hermes (\d+)/3", line).group(1) for line in lines] == ["2", "3"]
+    assert all("wm=" in line and "rtf=" in line for line in lines)
+
+
+@pytest.mark.slow
+def test_the_replay_runs_from_the_command_line_into_its_own_folder(tmp_path):
+    result = subprocess.run([str(PBGA), "task=replay", "task.pairs=30", "pbga.population=20", "logger=none",
+                             "progress=none"], capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    assert result.returncode == 0, result.stderr[-3000:]
+    (run,) = (tmp_path / "outputs" / "replay" / "wall-following").iterdir()
+    summary = json.loads((run / "summary.json").read_text())
+    assert summary["compute"]["population"] == 20 and summary["stream"]["scored_pairs"] == 29
+    assert not (run / "tensorboard").exists()  # logger=none writes no events
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("launcher", ["joblib", "submitit_local"])
+def test_a_two_job_sweep(tmp_path, launcher):
+    command = [sys.executable, "-m", "pbga_torch", "-m", "robot=hermes,pioneer", f"hydra/launcher={launcher}",
+               *TINY, "logger=tensorboard", f"hydra.sweep.dir={tmp_path}"]
+    result = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert "ConfigStore schema" not in result.stderr
+    jobs = sorted(p.name for p in tmp_path.iterdir() if p.is_dir() and not p.name.startswith("."))
+    assert jobs == ["0_hermes_seed0", "1_pioneer_seed0"]
+    for job, robot in zip(jobs, ("hermes", "pioneer")):
+        summary = json.loads((tmp_path / job / "summary.json").read_text())
+        assert summary["run"]["robot"] == robot
+        hparams = read_events(tmp_path / job / "tensorboard").PluginTagToContent("hparams")
+        assert "_hparams_/session_start_info" in hparams
+    assert {"joblib": "Joblib", "submitit_local": "LocalLauncher"}[launcher] in (tmp_path / "multirun.yaml").read_text()
