@@ -56,7 +56,9 @@ def gaussian_bump(x: torch.Tensor) -> torch.Tensor:
 
 #: name -> f(x [B, 2]) -> [B, 2] in [0, 1]
 FUNCTIONS: dict[str, Callable[[torch.Tensor], torch.Tensor]] = {
-    "product": product, "sine": sine, "gaussian_bump": gaussian_bump,
+    "product": product,
+    "sine": sine,
+    "gaussian_bump": gaussian_bump,
 }
 
 #: name -> the variant's config made from the shared one
@@ -102,8 +104,7 @@ def grid() -> torch.Tensor:
     return torch.cartesian_prod(axis, axis)
 
 
-def evolve(config: pb.PBGAConfig, arch: pb.Architecture, order: list[int], period: int, seed: int
-           ) -> torch.Tensor:
+def evolve(config: pb.PBGAConfig, arch: pb.Architecture, order: list[int], period: int, seed: int) -> torch.Tensor:
     """One run: ``period`` generations on each phase's function.
 
     Returns:
@@ -161,19 +162,26 @@ def study(settings: Settings, progress: Callable[[str], None] = print) -> dict[s
     """Every schedule, variant and seed. Returns per-seed metrics and curves."""
     arch = pb.Architecture(n_inputs=2, hidden=settings.hidden, n_outputs=2)
     base = pb.PBGAConfig(population=settings.population)
-    results: dict[str, Any] = {"settings": dataclasses.asdict(settings), "functions": list(FUNCTIONS),
-                               "schedules": {}}
+    results: dict[str, Any] = {"settings": dataclasses.asdict(settings), "functions": list(FUNCTIONS), "schedules": {}}
     for kind in SCHEDULES:
         per_variant: dict[str, Any] = {}
-        orders = [schedule(kind, settings.phases, torch.Generator().manual_seed(1000 + seed))
-                  for seed in range(settings.seeds)]
+        orders = [
+            schedule(kind, settings.phases, torch.Generator().manual_seed(1000 + seed))
+            for seed in range(settings.seeds)
+        ]
         for name, variant in VARIANTS.items():
             runs = []
             for seed, order in enumerate(orders):
                 errors = evolve(variant(base), arch, order, settings.period, seed)
-                runs.append({"seed": seed, "order": order, **switch_metrics(errors, settings.period),
-                             "around_switches": around_switches(errors, settings.period).tolist(),
-                             **({"errors": errors.tolist()} if seed == 0 else {})})
+                runs.append(
+                    {
+                        "seed": seed,
+                        "order": order,
+                        **switch_metrics(errors, settings.period),
+                        "around_switches": around_switches(errors, settings.period).tolist(),
+                        **({"errors": errors.tolist()} if seed == 0 else {}),
+                    }
+                )
             per_variant[name] = runs
             progress(f"{kind} {name}: mean error {mean_ci([r['mean_error'] for r in runs])[0]:.4g}")
         results["schedules"][kind] = per_variant
@@ -195,11 +203,12 @@ def report(results: dict[str, Any]) -> tuple[str, dict[str, Figure]]:
         f"{settings['period']} generations, {settings['phases']} phases, population "
         f"{settings['population']}, hidden {list(settings['hidden'])}, {settings['seeds']} seeds "
         f"(mean ± 95% CI over seeds; errors are MSE).\n\n"
-        + markdown_table(["schedule", "variant", "mean error", "error after switch",
-                          "generations to recover", "switches recovered"], rows)
+        + markdown_table(
+            ["schedule", "variant", "mean error", "error after switch", "generations to recover", "switches recovered"],
+            rows,
+        )
     )
-    return text, {"dynamic_fitness_switches": switch_figure(results),
-                  "dynamic_fitness_run": run_figure(results)}
+    return text, {"dynamic_fitness_switches": switch_figure(results), "dynamic_fitness_run": run_figure(results)}
 
 
 def switch_figure(results: dict[str, Any]) -> Figure:
@@ -238,8 +247,9 @@ def run_figure(results: dict[str, Any]) -> Figure:
             axis.plot(runs[0]["errors"], label=name, linewidth=1.0)
         for phase, function in enumerate(order):
             axis.axvline(phase * period, color="grey", linestyle=":", linewidth=0.8)
-            axis.text(phase * period + 2, 0.9, names[function], transform=axis.get_xaxis_transform(),
-                      fontsize="x-small")
+            axis.text(
+                phase * period + 2, 0.9, names[function], transform=axis.get_xaxis_transform(), fontsize="x-small"
+            )
         axis.set_yscale("log")
         axis.set_title(f"{kind} schedule, seed 0")
         axis.set_ylabel("best MSE")

@@ -6,8 +6,9 @@ loop and a plain batched forward pass of the same shapes, measured in the same r
 
 Architecture 6-8-8-4, a short-term memory of 200 pairs. Each population size runs in a
 fresh subprocess so that its peak resident memory (ru_maxrss above the interpreter with
-torch loaded, taken after three engine steps and before the baselines run) is its own. Ratios: generation / plain forward (the aim is <= 1.5 at
-P = 1 000) and naive loop / generation (the aim is >= 30).
+torch loaded, taken after three engine steps and before the baselines run) is its own.
+Ratios: generation / plain forward (the aim is <= 1.5 at P = 1 000) and naive loop /
+generation (the aim is >= 30).
 """
 
 from __future__ import annotations
@@ -62,8 +63,9 @@ def plain_forward(weights: list[torch.Tensor], biases: list[torch.Tensor], x: to
     return h
 
 
-def naive_generation(population: pb.Population, x: torch.Tensor, y: torch.Tensor,
-                     config: pb.PBGAConfig, generator: torch.Generator) -> None:
+def naive_generation(
+    population: pb.Population, x: torch.Tensor, y: torch.Tensor, config: pb.PBGAConfig, generator: torch.Generator
+) -> None:
     """The same generation written the obvious way: a Python loop over individuals."""
     layout = ARCH.layout
     size = len(population)
@@ -149,20 +151,33 @@ def main() -> None:
     if args.single is not None:
         print(json.dumps(measure(args.single, args.repeats)))
         return
-    print(f"# {platform.processor() or platform.machine()}, {torch.get_num_threads()} torch threads, "
-          f"torch {torch.__version__}, architecture {ARCH}, memory {MEMORY} pairs, median of {args.repeats} interleaved rounds")
-    print("| P | generation ms | evaluation ms | selection ms | variation ms | plain forward ms "
-          "| generation / forward | naive loop ms | naive / generation | engine peak MiB |")
+    print(
+        f"# {platform.processor() or platform.machine()}, {torch.get_num_threads()} torch threads, "
+        f"torch {torch.__version__}, architecture {ARCH}, memory {MEMORY} pairs, "
+        f"median of {args.repeats} interleaved rounds"
+    )
+    print(
+        "| P | generation ms | evaluation ms | selection ms | variation ms | plain forward ms "
+        "| generation / forward | naive loop ms | naive / generation | engine peak MiB |"
+    )
     print("|---|---|---|---|---|---|---|---|---|---|")
     for size in args.sizes:
-        out = subprocess.run([sys.executable, __file__, "--single", str(size), "--repeats", str(args.repeats)],
-                             check=True, capture_output=True, text=True).stdout
+        out = subprocess.run(
+            [sys.executable, __file__, "--single", str(size), "--repeats", str(args.repeats)],
+            check=True,
+            capture_output=True,
+            text=True,
+        ).stdout
         r = json.loads(out)
         naive = "not run" if r["naive_ms"] is None else f"{r['naive_ms']:.0f}"
         speedup = "" if r["naive_ms"] is None else f"{r['naive_ms'] / r['generation_ms']:.0f}x"
-        print(f"| {size:,} | {r['generation_ms']:.2f} | {r['evaluation_ms']:.2f} | {r['selection_ms']:.2f} "
-              f"| {r['variation_ms']:.2f} | {r['plain_forward_ms']:.2f} | {r['generation_ms'] / r['plain_forward_ms']:.2f} "
-              f"| {naive} | {speedup} | {r['peak_rss_mib']:.0f} |", flush=True)
+        print(
+            f"| {size:,} | {r['generation_ms']:.2f} | {r['evaluation_ms']:.2f} | {r['selection_ms']:.2f} "
+            f"| {r['variation_ms']:.2f} | {r['plain_forward_ms']:.2f} "
+            f"| {r['generation_ms'] / r['plain_forward_ms']:.2f} "
+            f"| {naive} | {speedup} | {r['peak_rss_mib']:.0f} |",
+            flush=True,
+        )
 
 
 if __name__ == "__main__":

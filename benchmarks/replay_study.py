@@ -52,10 +52,11 @@ def report(results: dict[str, Any]) -> tuple[str, dict[str, Figure]]:
     rows = []
     for learner in first["error"]:
         errors = [r["error"][learner] for r in runs]
-        rows.append([learner]
-                    + [ci_cell([e["per_output"][n] for e in errors], 3) for n in names]
-                    + [f"**{ci_cell([e['mean'] for e in errors], 3)}**",
-                       f"**{ci_cell([e['last_mean'] for e in errors], 3)}**"])
+        rows.append(
+            [learner]
+            + [ci_cell([e["per_output"][n] for e in errors], 3) for n in names]
+            + [f"**{ci_cell([e['mean'] for e in errors], 3)}**", f"**{ci_cell([e['last_mean'] for e in errors], 3)}**"]
+        )
     stream, compute = first["stream"], first["compute"]
     modules = "\n".join(f"- seed {k}: {', '.join(r['pbga_modules'])}" for k, r in enumerate(runs))
     text = (

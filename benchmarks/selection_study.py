@@ -68,11 +68,14 @@ def task(generator: torch.Generator) -> tuple[torch.Tensor, torch.Tensor]:
     """256 random inputs ``[256, 6]`` in [0, 1] and their targets ``[256, 3]``."""
     x = torch.rand(256, 6, generator=generator)
     bump = torch.exp(-(x[:, 4:6] - 0.5).square().sum(1) / (2 * 0.2**2))
-    y = torch.stack([
-        x[:, 0] * x[:, 1],
-        0.5 + 0.4 * torch.sin(2 * math.pi * x[:, 2]) * x[:, 3],
-        0.05 + 0.9 * bump,
-    ], 1)
+    y = torch.stack(
+        [
+            x[:, 0] * x[:, 1],
+            0.5 + 0.4 * torch.sin(2 * math.pi * x[:, 2]) * x[:, 3],
+            0.05 + 0.9 * bump,
+        ],
+        1,
+    )
     return x, y
 
 
@@ -144,7 +147,9 @@ def study(settings: Settings, progress: Callable[[str], None] = print) -> dict[s
         for run in runs[1:]:
             del run["species"], run["best_history"]  # kept for seed 0's figure only
         results["methods"][method] = runs
-        progress(f"{method}: delivered error {[round(mean_ci([r['delivered'][k] for r in runs])[0], 5) for k in range(3)]}")
+        progress(
+            f"{method}: delivered error {[round(mean_ci([r['delivered'][k] for r in runs])[0], 5) for k in range(3)]}"
+        )
     return results
 
 
@@ -157,25 +162,40 @@ def report(results: dict[str, Any]) -> tuple[str, dict[str, Figure]]:
         best = [ci_cell([r["best"][k] for r in runs], 3) for k in range(3)]
         total = ci_cell([sum(r["delivered"]) for r in runs], 3)
         error_rows.append([method] + delivered + [total] + best)
-        spread_rows.append([method] + [ci_cell([r["shares"][p] for r in runs], 2) for p in patterns]
-                           + [ci_cell([r["patterns_over_5pct"] for r in runs], 2)])
+        spread_rows.append(
+            [method]
+            + [ci_cell([r["shares"][p] for r in runs], 2) for p in patterns]
+            + [ci_cell([r["patterns_over_5pct"] for r in runs], 2)]
+        )
     runs = results["methods"]["per_output"]
     variance = [ci_cell([r["variance"][k] for r in runs], 3) for k in range(3)]
-    error_rows.append(["predicting the mean (target variance)"] + variance
-                      + [ci_cell([sum(r["variance"]) for r in runs], 3)] + variance)
+    error_rows.append(
+        ["predicting the mean (target variance)"]
+        + variance
+        + [ci_cell([sum(r["variance"]) for r in runs], 3)]
+        + variance
+    )
     text = (
         f"Selection study: outputs {', '.join(results['outputs'])}, population {settings['population']}, "
         f"{settings['generations']} generations, hidden {list(settings['hidden'])}, {settings['seeds']} seeds "
         f"(mean ± 95% CI over seeds).\n\nFinal MSE per output: of the delivered model, and the best "
         f"expresser anywhere in the population.\n\n"
-        + markdown_table(["method"] + [f"delivered {o}" for o in results["outputs"]] + ["delivered sum"]
-                         + [f"best {o}" for o in results["outputs"]], error_rows)
+        + markdown_table(
+            ["method"]
+            + [f"delivered {o}" for o in results["outputs"]]
+            + ["delivered sum"]
+            + [f"best {o}" for o in results["outputs"]],
+            error_rows,
+        )
         + "\nShare of the population in each output pattern at the end (character k = output k "
-          "expressed), and patterns holding at least 5%.\n\n"
+        "expressed), and patterns holding at least 5%.\n\n"
         + markdown_table(["method"] + patterns + ["patterns >= 5%"], spread_rows)
     )
-    return text, {"selection_patterns": patterns_figure(results), "selection_species": species_figure(results),
-                  "selection_errors": errors_figure(results)}
+    return text, {
+        "selection_patterns": patterns_figure(results),
+        "selection_species": species_figure(results),
+        "selection_errors": errors_figure(results),
+    }
 
 
 def patterns_figure(results: dict[str, Any]) -> Figure:

@@ -18,9 +18,38 @@ from matplotlib.figure import Figure
 from pbga_torch.core.checks import Integer
 
 #: Student's t quantile t_{0.975, df} for df = 1..30; beyond, the normal 1.96 is within 2%.
-T_975 = (12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228,
-         2.201, 2.179, 2.160, 2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086,
-         2.080, 2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048, 2.045, 2.042)
+T_975 = (
+    12.706,
+    4.303,
+    3.182,
+    2.776,
+    2.571,
+    2.447,
+    2.365,
+    2.306,
+    2.262,
+    2.228,
+    2.201,
+    2.179,
+    2.160,
+    2.145,
+    2.131,
+    2.120,
+    2.110,
+    2.101,
+    2.093,
+    2.086,
+    2.080,
+    2.074,
+    2.069,
+    2.064,
+    2.060,
+    2.056,
+    2.052,
+    2.048,
+    2.045,
+    2.042,
+)
 
 RESULTS = Path(__file__).resolve().parent / "results"
 
@@ -49,8 +78,9 @@ def check_minimums(settings: object, minimums: dict[str, int]) -> None:
         Integer(low=low).check(f"--{name}", getattr(settings, name))
 
 
-def publish(out: Path, name: str, results: dict[str, Any],
-            report: Callable[[dict[str, Any]], tuple[str, dict[str, Figure]]]) -> list[Path]:
+def publish(
+    out: Path, name: str, results: dict[str, Any], report: Callable[[dict[str, Any]], tuple[str, dict[str, Figure]]]
+) -> list[Path]:
     """Write the study's report (see :func:`write_results`), print its table, and return
     the paths written."""
     text, figures = report(results)
@@ -83,8 +113,7 @@ def markdown_table(header: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_results(out: Path, name: str, markdown: str, data: dict[str, Any],
-                  figures: dict[str, Figure]) -> list[Path]:
+def write_results(out: Path, name: str, markdown: str, data: dict[str, Any], figures: dict[str, Figure]) -> list[Path]:
     """Write ``name.md``, ``name.json`` (with the machine it ran on) and one PNG per
     figure into ``out``; returns the paths written."""
     out.mkdir(parents=True, exist_ok=True)
@@ -100,5 +129,9 @@ def write_results(out: Path, name: str, markdown: str, data: dict[str, Any],
 
 
 def machine() -> dict[str, Any]:
-    return {"platform": platform.platform(), "python": platform.python_version(), "torch": torch.__version__,
-            "threads": torch.get_num_threads()}
+    return {
+        "platform": platform.platform(),
+        "python": platform.python_version(),
+        "torch": torch.__version__,
+        "threads": torch.get_num_threads(),
+    }

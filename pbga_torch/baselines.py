@@ -87,8 +87,9 @@ class AdamMLP:
         generator: for the initial weights; the network lives on its device.
     """
 
-    def __init__(self, arch: Architecture, steps_per_learn: int, learning_rate: float,
-                 generator: torch.Generator) -> None:
+    def __init__(
+        self, arch: Architecture, steps_per_learn: int, learning_rate: float, generator: torch.Generator
+    ) -> None:
         layers: list[nn.Module] = []
         for fan_in, width in zip(arch.widths[:-1], arch.widths[1:]):
             linear = nn.Linear(fan_in, width, device=generator.device)
@@ -149,8 +150,9 @@ def fixed_topology_config(config: PBGAConfig) -> PBGAConfig:
     which are all on. So every individual expresses the whole maximum network in every
     generation, and weights, biases and gains evolve under the same operators and rates.
     """
-    return dataclasses.replace(config, promoter_probability=1.0, promoter_mutation_rate=0.0,
-                               promoter_crossover_rate=0.0)
+    return dataclasses.replace(
+        config, promoter_probability=1.0, promoter_mutation_rate=0.0, promoter_crossover_rate=0.0
+    )
 
 
 def equal_compute_steps(population: int, generations: int) -> int:

@@ -68,7 +68,11 @@ def test_equal_compute_counts_an_adam_step_as_three_forward_passes():
 
 def test_the_fixed_topology_ga_keeps_every_unit_on_while_its_weights_evolve():
     config = baselines.fixed_topology_config(pb.PBGAConfig(population=40))
-    assert (config.promoter_probability, config.promoter_mutation_rate, config.promoter_crossover_rate) == (1.0, 0.0, 0.0)
+    assert (config.promoter_probability, config.promoter_mutation_rate, config.promoter_crossover_rate) == (
+        1.0,
+        0.0,
+        0.0,
+    )
     assert config.mutation_rate == pb.PBGAConfig().mutation_rate  # the other operators are unchanged
     engine = pb.PBGA(ARCH, config, seed=3)
     start = engine.population.genes.clone()

@@ -224,8 +224,7 @@ class Maybe(Rule):
 WIDTHS = Each(Integer(low=1))
 
 
-def setting(default: Any = dataclasses.MISSING, rule: Rule | None = None, *,
-            factory: Any = dataclasses.MISSING) -> Any:
+def setting(default: Any = dataclasses.MISSING, rule: Rule | None = None, *, factory: Any = dataclasses.MISSING) -> Any:
     """A dataclass field whose value :func:`check_settings` checks against ``rule``;
     ``factory`` makes a mutable default."""
     return dataclasses.field(default=default, default_factory=factory, metadata={"rule": rule})

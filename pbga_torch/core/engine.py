@@ -5,7 +5,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Union
+from typing import Any
 
 import torch
 
@@ -19,7 +19,7 @@ from pbga_torch.core.world_model import WorldModel
 
 #: ``fitness(phenotype, output_patterns) -> errors [P, n_outputs]``, lower is better.
 FitnessFunction = Callable[[Phenotype, torch.Tensor], torch.Tensor]
-Fitness = Union[ShortTermMemory, FitnessFunction]
+Fitness = ShortTermMemory | FitnessFunction
 
 
 @dataclass(frozen=True)
@@ -225,8 +225,9 @@ class PBGA:
                 f"the saved population has {state['genes'].shape[0]} individuals, "
                 f"this engine's config says {self.config.population}"
             )
-        population = Population(self.arch, state["promoters"].to(self.device),
-                                state["genes"].to(self.device, self.config.torch_dtype))
+        population = Population(
+            self.arch, state["promoters"].to(self.device), state["genes"].to(self.device, self.config.torch_dtype)
+        )
         if state["memory"] is not None:
             if self.memory is None:
                 self.memory = ShortTermMemory.from_state_dict(state["memory"], self.device)

@@ -84,17 +84,12 @@ class GeneLayout:
         self.gene_unit: torch.Tensor = torch.cat(gene_unit)
         #: True for the gain gene of every unit: [n_genes] bool
         self.is_gain: torch.Tensor = torch.cat(
-            [
-                torch.arange(w * (f + 2)) % (f + 2) == f + 1
-                for f, w in zip(self.fan_in, self.width)
-            ]
+            [torch.arange(w * (f + 2)) % (f + 2) == f + 1 for f, w in zip(self.fan_in, self.width)]
         )
 
     def layer_genes(self, genes: torch.Tensor, layer: int) -> torch.Tensor:
         """View of one layer's genes: ``genes [P, n_genes] -> [P, width, fan_in + 2]``."""
-        return genes[:, self.gene_slices[layer]].unflatten(
-            1, (self.width[layer], self.fan_in[layer] + 2)
-        )
+        return genes[:, self.gene_slices[layer]].unflatten(1, (self.width[layer], self.fan_in[layer] + 2))
 
     def layer_promoters(self, promoters: torch.Tensor, layer: int) -> torch.Tensor:
         """One layer's promoters: ``[P, n_units] -> [P, width]``."""
@@ -118,13 +113,10 @@ class Population:
     def __post_init__(self) -> None:
         layout = self.arch.layout
         if self.promoters.dim() != 2 or self.promoters.shape[1] != layout.n_units:
-            raise ValueError(
-                f"promoters must have shape [P, {layout.n_units}], got {list(self.promoters.shape)}"
-            )
+            raise ValueError(f"promoters must have shape [P, {layout.n_units}], got {list(self.promoters.shape)}")
         if self.genes.shape != (self.promoters.shape[0], layout.n_genes):
             raise ValueError(
-                f"genes must have shape [{self.promoters.shape[0]}, {layout.n_genes}], "
-                f"got {list(self.genes.shape)}"
+                f"genes must have shape [{self.promoters.shape[0]}, {layout.n_genes}], got {list(self.genes.shape)}"
             )
 
     @classmethod
@@ -145,12 +137,8 @@ class Population:
         """
         layout = arch.layout
         device = generator.device
-        promoters = (
-            torch.rand(size, layout.n_units, generator=generator, device=device) < promoter_probability
-        )
-        genes = (
-            torch.rand(size, layout.n_genes, generator=generator, device=device, dtype=dtype) * 2 - 1
-        ) * init_scale
+        promoters = torch.rand(size, layout.n_units, generator=generator, device=device) < promoter_probability
+        genes = (torch.rand(size, layout.n_genes, generator=generator, device=device, dtype=dtype) * 2 - 1) * init_scale
         genes[:, layout.is_gain.to(device)] = 1.0
         return cls(arch, promoters, genes)
 
@@ -168,9 +156,7 @@ class Population:
     def expressed_units(self) -> torch.Tensor:
         """Expressed units per layer: ``[P, n_layers]`` long (hidden layers, then outputs)."""
         layout = self.arch.layout
-        return torch.stack(
-            [layout.layer_promoters(self.promoters, l).sum(1) for l in range(self.arch.n_layers)], 1
-        )
+        return torch.stack([layout.layer_promoters(self.promoters, l).sum(1) for l in range(self.arch.n_layers)], 1)
 
     def pattern_codes(self) -> torch.Tensor:
         """Output pattern as an integer, bit k set when output k is modelled: ``[P]`` long."""

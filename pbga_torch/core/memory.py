@@ -38,8 +38,10 @@ class ShortTermMemory:
         device: str | torch.device = "cpu",
         dtype: torch.dtype = torch.float32,
     ) -> None:
-        capacity, n_inputs, n_outputs = (Integer(low=1).check(f"ShortTermMemory.{name}", value) for name, value in
-                                         (("capacity", capacity), ("n_inputs", n_inputs), ("n_outputs", n_outputs)))
+        capacity, n_inputs, n_outputs = (
+            Integer(low=1).check(f"ShortTermMemory.{name}", value)
+            for name, value in (("capacity", capacity), ("n_inputs", n_inputs), ("n_outputs", n_outputs))
+        )
         policy = OneOf(POLICIES).check("ShortTermMemory.policy", policy)
         self.capacity = capacity
         self.n_inputs = n_inputs
@@ -97,8 +99,7 @@ class ShortTermMemory:
         if bad.any():
             where = bad.nonzero().tolist()[:5]
             raise ValueError(
-                f"{name} holds non-finite values (NaN or inf) at [row, column] {where}"
-                f"{' ...' if bad.sum() > 5 else ''}"
+                f"{name} holds non-finite values (NaN or inf) at [row, column] {where}{' ...' if bad.sum() > 5 else ''}"
             )
         return value.to(device=self._inputs.device, dtype=self._inputs.dtype)
 
@@ -144,7 +145,13 @@ class ShortTermMemory:
 
     @classmethod
     def from_state_dict(cls, state: dict[str, Any], device: str | torch.device = "cpu") -> ShortTermMemory:
-        memory = cls(state["capacity"], state["n_inputs"], state["n_outputs"], state["policy"],
-                     device=device, dtype=state["inputs"].dtype)
+        memory = cls(
+            state["capacity"],
+            state["n_inputs"],
+            state["n_outputs"],
+            state["policy"],
+            device=device,
+            dtype=state["inputs"].dtype,
+        )
         memory.load_state_dict(state)
         return memory

@@ -53,8 +53,9 @@ def ranking_errors(errors: torch.Tensor, output_patterns: torch.Tensor) -> torch
     return torch.where(null, worst, errors)
 
 
-def select_elites(errors: torch.Tensor, output_patterns: torch.Tensor, weights: torch.Tensor,
-                  generator: torch.Generator) -> torch.Tensor:
+def select_elites(
+    errors: torch.Tensor, output_patterns: torch.Tensor, weights: torch.Tensor, generator: torch.Generator
+) -> torch.Tensor:
     """The best expresser of every output that someone expresses.
 
     Ties are broken at random in proportion to the participation weight, as a tournament
@@ -110,8 +111,7 @@ def select_parents(
     cumulative = weights.T.reshape(-1).cumsum(0)
     block_end = cumulative[(process + 1) * size - 1, None]
     block_start = torch.where(process > 0, cumulative[(process * size - 1).clamp(min=0)], 0.0)[..., None]
-    uniform = 1.0 - torch.rand(n_offspring, 2, tournament_size, generator=generator,
-                               device=device, dtype=torch.float64)
+    uniform = 1.0 - torch.rand(n_offspring, 2, tournament_size, generator=generator, device=device, dtype=torch.float64)
     target = torch.minimum(block_start + uniform * (block_end - block_start), block_end)
     flat = torch.searchsorted(cumulative, target.reshape(-1)).reshape(target.shape)
     candidates = flat - (process * size)[..., None]

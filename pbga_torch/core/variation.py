@@ -35,8 +35,9 @@ def reproduce(
     """
     layout = population.arch.layout
     first, second = parents[:, 0], parents[:, 1]
-    genes = crossover(population.genes, first, second, config.crossover_rate,
-                      layout.gene_unit.to(population.device), generator)
+    genes = crossover(
+        population.genes, first, second, config.crossover_rate, layout.gene_unit.to(population.device), generator
+    )
     promoters = crossover(population.promoters, first, second, config.promoter_crossover_rate, None, generator)
     mutated = bernoulli_positions(genes.numel(), config.mutation_rate, generator, genes.device)
     flat = genes.view(-1)

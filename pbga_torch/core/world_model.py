@@ -32,7 +32,10 @@ class ModuleNetwork(nn.Module):
         arch, layout = population.arch, population.arch.layout
         self.individual = individual
         self.outputs = outputs
-        genes, promoters = population.genes[individual : individual + 1], population.promoters[individual : individual + 1]
+        genes, promoters = (
+            population.genes[individual : individual + 1],
+            population.promoters[individual : individual + 1],
+        )
         upstream = torch.arange(arch.n_inputs, device=population.device)
         upstream_empty = False
         layers, expressed = [], []

@@ -59,13 +59,15 @@ class StreamConfig:
     """
 
     path: str = setting(rule=Text())
-    sensors: dict[str, list[int]] = setting(rule=MappingOf(Each(Integer(low=0))),
-                                            factory=lambda: {"front": [0], "left": [1], "right": [2], "back": [3]})
+    sensors: dict[str, list[int]] = setting(
+        rule=MappingOf(Each(Integer(low=0))), factory=lambda: {"front": [0], "left": [1], "right": [2], "back": [3]}
+    )
     reduce: str = setting("min", OneOf(REDUCTIONS))
     label_column: int = setting(-1, Integer())
     header: bool = setting(False, Flag())
-    commands: dict[str, list[float]] = setting(rule=MappingOf(Each(Real(), length=2)),
-                                               factory=lambda: {k: list(v) for k, v in WALL_FOLLOWING_COMMANDS.items()})
+    commands: dict[str, list[float]] = setting(
+        rule=MappingOf(Each(Real(), length=2)), factory=lambda: {k: list(v) for k, v in WALL_FOLLOWING_COMMANDS.items()}
+    )
     sensor_range: tuple[float, float] = setting((0.0, 5.0), Interval())
     linear_range: tuple[float, float] = setting((-0.5, 0.5), Interval())
     angular_range: tuple[float, float] = setting((-1.0, 1.0), Interval())
@@ -77,8 +79,7 @@ class StreamConfig:
             for value, (low, high), kind in zip(speeds, (self.linear_range, self.angular_range), ("linear", "angular")):
                 if not low <= value <= high:
                     raise ValueError(
-                        f"StreamConfig.commands.{label}: {kind} speed {value} is outside "
-                        f"{kind}_range [{low}, {high}]"
+                        f"StreamConfig.commands.{label}: {kind} speed {value} is outside {kind}_range [{low}, {high}]"
                     )
 
     def resolved_path(self) -> Path:
@@ -203,8 +204,9 @@ def load_stream(config: StreamConfig, dtype: torch.dtype = torch.float32) -> Act
     )
 
 
-def _parse_row(text: str, config: StreamConfig, needed: int, low: float, high: float
-               ) -> tuple[list[float], str, str | None]:
+def _parse_row(
+    text: str, config: StreamConfig, needed: int, low: float, high: float
+) -> tuple[list[float], str, str | None]:
     """The reduced virtual sensors and the label of one row, and the reason the row is
     bad (None when it is good)."""
     fields = text.rstrip("\r\n").split(",")

@@ -148,10 +148,7 @@ class HermesEnv(RobotEnv):
         super().reset(seed=seed)
         options = options or {}
         x, y, yaw = self.start_pose(options, _ROBOT_CLEARANCE)
-        if "objective" in options:
-            goal = options["objective"]
-        else:
-            goal = self._sample_objective(x, y)
+        goal = options["objective"] if "objective" in options else self._sample_objective(x, y)
         self.sim.model.site_pos[self._objective_site, :2] = goal
         self.settle(x, y, _START_HEIGHT, yaw, _SETTLE_STEPS)
         self._gait_time = 0.0

@@ -9,6 +9,7 @@ the robot is the first body below the world, attached by a free joint.
 """
 
 from importlib.resources import files
+from typing import ClassVar
 
 import gymnasium as gym
 import mujoco
@@ -114,7 +115,7 @@ class RobotEnv(gym.Env):
         render_mode: only None (the environments do not render).
     """
 
-    metadata = {"render_modes": []}
+    metadata: ClassVar[dict[str, list[str]]] = {"render_modes": []}
 
     def __init__(self, model_file: str, period: float, max_steps: int, render_mode: str | None) -> None:
         self.period = Real(0.01, 10.0).check("period", period)

@@ -58,8 +58,9 @@ class Body:
                 f"({self.n_actions}), got {list(self.action_feedback)}"
             )
         if not set(self.circular) <= set(self.perception):
-            raise ValueError(f"Body.circular must be perception indices {list(self.perception)}, "
-                             f"got {list(self.circular)}")
+            raise ValueError(
+                f"Body.circular must be perception indices {list(self.perception)}, got {list(self.circular)}"
+            )
 
     def continued(self, perception: np.ndarray, next_perception: np.ndarray) -> np.ndarray:
         """``next_perception`` ``[n_p]`` with each circular entry moved on from ``perception``
@@ -91,8 +92,9 @@ class Body:
         observation[:, list(self.perception)] = perception.cpu().numpy()
         if self.action_feedback:
             observation[:, list(self.action_feedback)] = unit_action.cpu().numpy()
-        return torch.as_tensor(np.asarray(self.satisfaction(observation)), dtype=perception.dtype,
-                               device=perception.device)
+        return torch.as_tensor(
+            np.asarray(self.satisfaction(observation)), dtype=perception.dtype, device=perception.device
+        )
 
 
 @dataclass(frozen=True)
@@ -146,5 +148,11 @@ class Robot:
         self.observation = observation
         if terminated or truncated:
             self.observation, _ = self.env.reset()
-        return Transition(perception, unit_action, observation[list(self.body.perception)],
-                          satisfaction, terminated or truncated, success)
+        return Transition(
+            perception,
+            unit_action,
+            observation[list(self.body.perception)],
+            satisfaction,
+            terminated or truncated,
+            success,
+        )

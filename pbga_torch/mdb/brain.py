@@ -118,8 +118,15 @@ class MDB:
         device: where the populations and memories live.
     """
 
-    def __init__(self, body: Body, obs_dim: int, config: MDBConfig, pbga: PBGAConfig,
-                 seed: int = 0, device: str | torch.device = "cpu") -> None:
+    def __init__(
+        self,
+        body: Body,
+        obs_dim: int,
+        config: MDBConfig,
+        pbga: PBGAConfig,
+        seed: int = 0,
+        device: str | torch.device = "cpu",
+    ) -> None:
         self.body, self.obs_dim, self.config = body, obs_dim, config
         self.device = torch.device(device)
         n_p, n_a = body.n_perceptions, body.n_actions
@@ -129,11 +136,11 @@ class MDB:
         self.strategies = PBGA(Architecture(n_p, config.hidden, n_a), pbga, seeds[2], self.device)
         dtype = pbga.torch_dtype
         #: action-perception pairs: (perception, unit action) [n_p + n_a] -> next perception [n_p]
-        self.memory = ShortTermMemory(config.memory_capacity, n_p + n_a, n_p, config.memory_policy,
-                                      self.device, dtype)
+        self.memory = ShortTermMemory(config.memory_capacity, n_p + n_a, n_p, config.memory_policy, self.device, dtype)
         #: (next perception, unit action) [n_p + n_a] -> satisfaction [1]
-        self.satisfaction_memory = ShortTermMemory(config.memory_capacity, n_p + n_a, 1, config.memory_policy,
-                                                   self.device, dtype)
+        self.satisfaction_memory = ShortTermMemory(
+            config.memory_capacity, n_p + n_a, 1, config.memory_policy, self.device, dtype
+        )
         self.generator = torch.Generator(self.device).manual_seed(seeds[3])
         #: the current strategy; None until the first strategy evolution
         self.strategy: Strategy | None = None
@@ -142,7 +149,7 @@ class MDB:
     @property
     def exploration(self) -> float:
         """The chance of a random action now."""
-        return self.config.exploration * self.config.exploration_decay ** self.iterations
+        return self.config.exploration * self.config.exploration_decay**self.iterations
 
     def act(self, perception: np.ndarray, explore: bool = True) -> np.ndarray:
         """The unit action ``[n_actions]`` for ``perception`` ``[n_p]``: random with the
@@ -160,10 +167,14 @@ class MDB:
         across the wrap of circular entries, see :meth:`Body.continued`) and its
         satisfaction pair."""
         action = transition.unit_action
-        self.memory.add(torch.as_tensor(np.concatenate([transition.perception, action])),
-                        torch.as_tensor(self.body.continued(transition.perception, transition.next_perception)))
-        self.satisfaction_memory.add(torch.as_tensor(np.concatenate([transition.next_perception, action])),
-                                     torch.tensor([transition.satisfaction]))
+        self.memory.add(
+            torch.as_tensor(np.concatenate([transition.perception, action])),
+            torch.as_tensor(self.body.continued(transition.perception, transition.next_perception)),
+        )
+        self.satisfaction_memory.add(
+            torch.as_tensor(np.concatenate([transition.next_perception, action])),
+            torch.tensor([transition.satisfaction]),
+        )
 
     def evolve(self) -> Evolution:
         """``generations_per_iteration`` generations of world models and internal models on
@@ -191,8 +202,9 @@ class MDB:
             ``fitness(phenotype, output_patterns) -> errors [P, n_actions]``.
         """
         remembered = self.memory.inputs[:, : self.body.n_perceptions]
-        picks = torch.randint(len(remembered), (self.config.start_perceptions,), generator=self.generator,
-                              device=self.device)
+        picks = torch.randint(
+            len(remembered), (self.config.start_perceptions,), generator=self.generator, device=self.device
+        )
         starts = remembered[picks]  # [B, n_p]
 
         def score(perception: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
@@ -228,5 +240,12 @@ class MDB:
         evolution = self.evolve()
         end = time.perf_counter()
         self.iterations += 1
-        return Iteration(self.iterations, transitions, evolution, exploration, end - start, end - evolving,
-                         robot.period * len(transitions))
+        return Iteration(
+            self.iterations,
+            transitions,
+            evolution,
+            exploration,
+            end - start,
+            end - evolving,
+            robot.period * len(transitions),
+        )

@@ -39,7 +39,7 @@ def evaluate(brain: MDB, env: gym.Env, episodes: int, max_steps: int, seed: int)
     for episode in range(episodes):
         robot = Robot(env, brain.body, seed + episode)
         succeeded = False
-        for steps in range(1, max_steps + 1):
+        for steps in range(1, max_steps + 1):  # noqa: B007  (after the loop: the episode length)
             transition = robot.step(brain.act(robot.perception, explore=False))
             satisfactions.append(transition.satisfaction)
             succeeded = succeeded or transition.success
@@ -47,8 +47,12 @@ def evaluate(brain: MDB, env: gym.Env, episodes: int, max_steps: int, seed: int)
                 break
         successes.append(succeeded)
         lengths.append(steps)
-    return Evaluation(brain.iterations, float(np.mean(successes)) if brain.body.success else None,
-                      float(np.mean(satisfactions)), float(np.mean(lengths)))
+    return Evaluation(
+        brain.iterations,
+        float(np.mean(successes)) if brain.body.success else None,
+        float(np.mean(satisfactions)),
+        float(np.mean(lengths)),
+    )
 
 
 @dataclass(frozen=True)
@@ -84,5 +88,6 @@ def trace(brain: MDB, robot: Robot, steps: int) -> Trace:
     with torch.no_grad():
         x = torch.as_tensor(np.array(inputs), dtype=brain.memory.inputs.dtype, device=brain.device)
         predictions = model(x).cpu().numpy()
-    return Trace(robot.period * np.arange(1, steps + 1), np.array(perceptions, dtype=np.float64),
-                 predictions.astype(np.float64))
+    return Trace(
+        robot.period * np.arange(1, steps + 1), np.array(perceptions, dtype=np.float64), predictions.astype(np.float64)
+    )

@@ -27,8 +27,8 @@ from types import ModuleType
 from typing import Any
 
 import hydra
-from hydra import compose, initialize_config_module
 import torch
+from hydra import compose, initialize_config_module
 from hydra.core.hydra_config import HydraConfig
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf

@@ -111,9 +111,14 @@ class RobotConfig:
     def body(self, env: gym.Env) -> Body:
         feedback = () if self.action_feedback is None else _indices("action_feedback", self.action_feedback)
         circular = () if self.circular is None else _indices("circular", self.circular)
-        return Body(self.perception_indices, int(np.prod(env.action_space.shape)), self.satisfaction,
-                    feedback, self.success, circular)
-
+        return Body(
+            self.perception_indices,
+            int(np.prod(env.action_space.shape)),
+            self.satisfaction,
+            feedback,
+            self.success,
+            circular,
+        )
 
 
 @dataclass(frozen=True)
@@ -132,7 +137,9 @@ def settings(cfg: DictConfig) -> MDBSettings:
     checked(MDBTask, cfg.task, "task")
     robot = checked(RobotConfig, cfg.robot, "robot")
     robot.make_env().close()
-    return MDBSettings(run_config(cfg), robot, checked(MDBConfig, cfg.mdb, "mdb"), checked(PBGAConfig, cfg.pbga, "pbga"))
+    return MDBSettings(
+        run_config(cfg), robot, checked(MDBConfig, cfg.mdb, "mdb"), checked(PBGAConfig, cfg.pbga, "pbga")
+    )
 
 
 def run(settings: MDBSettings, logger: TensorBoardLogger, output_dir: Path) -> dict[str, Any]:
@@ -143,14 +150,22 @@ def run(settings: MDBSettings, logger: TensorBoardLogger, output_dir: Path) -> d
     body = robot_config.body(env)
     brain = MDB(body, int(np.prod(env.observation_space.shape)), config, settings.pbga, seed, settings.run.device)
     robot = Robot(env, body, seed)
-    logger.layout(ENGINES, {"task": {"satisfaction": [r"^mdb/satisfaction", r"^mdb/predicted_satisfaction",
-                                                      r"^task/satisfaction"],
-                                     "success": [r"^task/success"], "real-time factor": [r"^time/real_time_factor"]}})
+    logger.layout(
+        ENGINES,
+        {
+            "task": {
+                "satisfaction": [r"^mdb/satisfaction", r"^mdb/predicted_satisfaction", r"^task/satisfaction"],
+                "success": [r"^task/success"],
+                "real-time factor": [r"^time/real_time_factor"],
+            }
+        },
+    )
     history: list[Iteration] = []
     evaluations: list[Evaluation] = []
     modules = first_model = None
-    with Progress(config.iterations, f"MDB {robot_config.name}", settings.run.progress,
-                  settings.run.progress_every) as progress:
+    with Progress(
+        config.iterations, f"MDB {robot_config.name}", settings.run.progress, settings.run.progress_every
+    ) as progress:
         for _ in range(config.iterations):
             iteration = brain.iterate(robot)
             history.append(iteration)
@@ -163,15 +178,17 @@ def run(settings: MDBSettings, logger: TensorBoardLogger, output_dir: Path) -> d
                 modules = described
                 logger.text("world_model/modules", "\n\n".join(described), step)
             if step == 1 or step % config.evaluation_every == 0 or step == config.iterations:
-                evaluation = evaluate(brain, evaluation_env, config.evaluation_episodes, config.evaluation_steps,
-                                      _evaluation_seed(seed))
+                evaluation = evaluate(
+                    brain, evaluation_env, config.evaluation_episodes, config.evaluation_steps, _evaluation_seed(seed)
+                )
                 evaluations.append(evaluation)
                 logger.log_scalars({"task/satisfaction": evaluation.satisfaction, "task/steps": evaluation.steps}, step)
                 if evaluation.success is not None:
                     logger.scalar("task/success", evaluation.success, step)
             progress.update(_status(iteration, evaluations[-1] if evaluations else None))
-    final = trace(brain, Robot(evaluation_env, body, _evaluation_seed(seed) + config.evaluation_episodes),
-                  config.trace_steps)
+    final = trace(
+        brain, Robot(evaluation_env, body, _evaluation_seed(seed) + config.evaluation_episodes), config.trace_steps
+    )
     model = brain.world_models.world_model()
     files = _write_results(output_dir, brain, model, robot_config, history, final, logger)
     return _summary(settings, brain, model, history, evaluations, final, first_model, files)
@@ -188,30 +205,42 @@ def _log_iteration(logger: TensorBoardLogger, brain: MDB, iteration: Iteration) 
     logger.log_engine("world_model", brain.world_models, evolution.world_model, step)
     logger.log_engine("internal_model", brain.internal_models, evolution.internal_model, step)
     logger.log_engine("strategy", brain.strategies, evolution.strategy, step)
-    logger.log_scalars({
-        "mdb/satisfaction": iteration.satisfaction,
-        "mdb/predicted_satisfaction": evolution.predicted_satisfaction,
-        "mdb/exploration": iteration.exploration,
-        "mdb/memory_size": len(brain.memory),
-        "mdb/successes": sum(t.success for t in iteration.transitions),
-        "time/iteration_wall_s": iteration.wall_time,
-        "time/evolution_wall_s": iteration.evolution_time,
-        "time/real_time_factor": iteration.simulated_time / iteration.wall_time,
-    }, step)
+    logger.log_scalars(
+        {
+            "mdb/satisfaction": iteration.satisfaction,
+            "mdb/predicted_satisfaction": evolution.predicted_satisfaction,
+            "mdb/exploration": iteration.exploration,
+            "mdb/memory_size": len(brain.memory),
+            "mdb/successes": sum(t.success for t in iteration.transitions),
+            "time/iteration_wall_s": iteration.wall_time,
+            "time/evolution_wall_s": iteration.evolution_time,
+            "time/real_time_factor": iteration.simulated_time / iteration.wall_time,
+        },
+        step,
+    )
 
 
 def _status(iteration: Iteration, evaluation: Evaluation | None) -> str:
     """World-model errors, satisfaction, wall time and real-time factor of an iteration."""
     errors = ",".join(f"{e:.1e}" for e in iteration.evolution.world_model.best_error.tolist())
-    text = (f"wm={errors} sat={iteration.satisfaction:.2f} {iteration.wall_time * 1e3:.0f}ms "
-            f"rtf={iteration.simulated_time / iteration.wall_time:.1f}x")
+    text = (
+        f"wm={errors} sat={iteration.satisfaction:.2f} {iteration.wall_time * 1e3:.0f}ms "
+        f"rtf={iteration.simulated_time / iteration.wall_time:.1f}x"
+    )
     if evaluation is not None and evaluation.success is not None:
         text += f" success={evaluation.success:.2f}"
     return text
 
 
-def _write_results(output_dir: Path, brain: MDB, model: WorldModel, robot: RobotConfig, history: list[Iteration],
-                   final: Trace, logger: TensorBoardLogger) -> dict[str, str]:
+def _write_results(
+    output_dir: Path,
+    brain: MDB,
+    model: WorldModel,
+    robot: RobotConfig,
+    history: list[Iteration],
+    final: Trace,
+    logger: TensorBoardLogger,
+) -> dict[str, str]:
     step = history[-1].index
     files = {
         "world_model_state_dict": output_dir / "world_model.pt",
@@ -220,30 +249,55 @@ def _write_results(output_dir: Path, brain: MDB, model: WorldModel, robot: Robot
     }
     torch.save(model.state_dict(), files["world_model_state_dict"])
     model.save_onnx(files["world_model_onnx"])
-    torch.save({"world_models": brain.world_models.state_dict(), "internal_models": brain.internal_models.state_dict(),
-                "strategies": brain.strategies.state_dict(), "strategy": brain.strategy.individual},
-               files["engines"])
+    torch.save(
+        {
+            "world_models": brain.world_models.state_dict(),
+            "internal_models": brain.internal_models.state_dict(),
+            "strategies": brain.strategies.state_dict(),
+            "strategy": brain.strategy.individual,
+        },
+        files["engines"],
+    )
     iterations = [it.index for it in history]
     drawn = {
-        "predictions": figures.predictions(final.times, final.perceptions, final.predictions,
-                                           robot.perception_names,
-                                           f"{robot.name}: world model ({'; '.join(model.describe())})"),
+        "predictions": figures.predictions(
+            final.times,
+            final.perceptions,
+            final.predictions,
+            robot.perception_names,
+            f"{robot.name}: world model ({'; '.join(model.describe())})",
+        ),
         "world_model_errors": figures.curves(
-            iterations, {name: [float(it.evolution.world_model.best_error[k]) for it in history]
-                         for k, name in enumerate(robot.perception_names)},
-            "best MSE", f"{robot.name}: world model errors", log_scale=True),
+            iterations,
+            {
+                name: [float(it.evolution.world_model.best_error[k]) for it in history]
+                for k, name in enumerate(robot.perception_names)
+            },
+            "best MSE",
+            f"{robot.name}: world model errors",
+            log_scale=True,
+        ),
     }
     for name in ("world_model", "internal_model", "strategy"):
         drawn[f"species_{name}"] = figures.species_area(
-            iterations, [getattr(it.evolution, name).species for it in history], f"{robot.name}: {name} species")
+            iterations, [getattr(it.evolution, name).species for it in history], f"{robot.name}: {name} species"
+        )
     for name, figure in drawn.items():
         files[name] = figures.save_png(figure, output_dir / f"{name}.png")
         logger.figure(f"figures/{name}", figure, step)
     return {name: path.name for name, path in files.items()}
 
 
-def _summary(settings: MDBSettings, brain: MDB, model: WorldModel, history: list[Iteration],
-             evaluations: list[Evaluation], final: Trace, first_model: WorldModel, files: dict[str, str]) -> dict[str, Any]:
+def _summary(
+    settings: MDBSettings,
+    brain: MDB,
+    model: WorldModel,
+    history: list[Iteration],
+    evaluations: list[Evaluation],
+    final: Trace,
+    first_model: WorldModel,
+    files: dict[str, str],
+) -> dict[str, Any]:
     """The numbers of a run; ``memory_mse_*`` compare the world model of the first iteration
     with the final one on the final memory."""
     walls = np.array([it.wall_time for it in history])
@@ -251,8 +305,14 @@ def _summary(settings: MDBSettings, brain: MDB, model: WorldModel, history: list
     last = history[-1].evolution
     names = settings.robot.perception_names
     return {
-        "run": {"task": "mdb", "robot": settings.robot.name, "seed": settings.run.seed,
-                "iterations": brain.iterations, "memory_size": len(brain.memory), "threads": settings.run.threads},
+        "run": {
+            "task": "mdb",
+            "robot": settings.robot.name,
+            "seed": settings.run.seed,
+            "iterations": brain.iterations,
+            "memory_size": len(brain.memory),
+            "threads": settings.run.threads,
+        },
         "timing": {
             "iteration_wall_s_mean": float(walls.mean()),
             "iteration_wall_s_median": float(np.median(walls)),

@@ -121,14 +121,15 @@ def run(settings: ReplaySettings, logger: TensorBoardLogger, output_dir: Path) -
     device = torch.device(settings.run.device)
     inputs, targets = inputs.to(device), targets.to(device)
     learners = make_learners(settings, inputs.shape[1], targets.shape[1])
-    logger.layout([], {"replay": {"prequential MSE": [r"^replay/prequential_mse/"],
-                                  "PBGA size": [r"^replay/pbga_"]}})
+    logger.layout([], {"replay": {"prequential MSE": [r"^replay/prequential_mse/"], "PBGA size": [r"^replay/pbga_"]}})
     predictions, seconds = prequential(learners, inputs, targets, settings, logger)
     scored = targets[1:]
     summary = summarize(stream, settings, learners, predictions, scored, seconds)
     figure = plot_predictions(stream, predictions["pbga"], scored, config.plot_pairs)
-    summary["files"] = {"figure": figures.save_png(figure, output_dir / "replay_predictions.png").name,
-                        "table": "replay_table.md"}
+    summary["files"] = {
+        "figure": figures.save_png(figure, output_dir / "replay_predictions.png").name,
+        "table": "replay_table.md",
+    }
     logger.figure("replay/predicted_vs_real", figure, len(scored))
     (output_dir / "replay_table.md").write_text(table(summary))
     return summary
@@ -167,9 +168,7 @@ def make_learners(settings: ReplaySettings, n_inputs: int, n_outputs: int) -> di
         "fixed_topology_ga": baselines.EvolvedLearner(
             PBGA(arch, fixed, seed=seed, device=device), config.generations_per_pair
         ),
-        "pbga": baselines.EvolvedLearner(
-            PBGA(arch, pbga, seed=seed, device=device), config.generations_per_pair
-        ),
+        "pbga": baselines.EvolvedLearner(PBGA(arch, pbga, seed=seed, device=device), config.generations_per_pair),
     }
 
 
@@ -190,8 +189,14 @@ def prequential(
         before it), and the seconds each learner spent learning.
     """
     config, run = settings.replay, settings.run
-    memory = ShortTermMemory(config.memory_capacity, inputs.shape[1], targets.shape[1],
-                             config.memory_policy, device=inputs.device, dtype=inputs.dtype)
+    memory = ShortTermMemory(
+        config.memory_capacity,
+        inputs.shape[1],
+        targets.shape[1],
+        config.memory_policy,
+        device=inputs.device,
+        dtype=inputs.dtype,
+    )
     predictions = {name: torch.empty(len(inputs) - 1, targets.shape[1], device=inputs.device) for name in learners}
     running = {name: 0.0 for name in learners}
     seconds = {name: 0.0 for name in learners}
@@ -265,12 +270,12 @@ def summarize(
         },
         "compute": {
             "rule": "forward-pass sample-evaluations per pair: PBGA P*G*|memory|, "
-                    f"one Adam step {baselines.ADAM_STEP_COST}*|memory|",
+            f"one Adam step {baselines.ADAM_STEP_COST}*|memory|",
             "population": settings.pbga.population,
             "generations_per_pair": config.generations_per_pair,
             "adam_steps_per_pair": mlp_steps,
-            "equal_compute": mlp_steps == baselines.equal_compute_steps(
-                settings.pbga.population, config.generations_per_pair),
+            "equal_compute": mlp_steps
+            == baselines.equal_compute_steps(settings.pbga.population, config.generations_per_pair),
             "memory_capacity": config.memory_capacity,
         },
         "error": errors,
@@ -284,8 +289,7 @@ def summarize(
     }
 
 
-def plot_predictions(stream: ActionPerceptionStream, predicted: torch.Tensor, real: torch.Tensor,
-                     last: int) -> Figure:
+def plot_predictions(stream: ActionPerceptionStream, predicted: torch.Tensor, real: torch.Tensor, last: int) -> Figure:
     """Predicted vs real readings, one panel per output, over the last ``last`` pairs.
 
     Args:
@@ -294,16 +298,24 @@ def plot_predictions(stream: ActionPerceptionStream, predicted: torch.Tensor, re
     last = min(last, len(real))
     steps = torch.arange(len(real) - last, len(real)) + 1
     return figures.predictions(
-        steps.numpy(), stream.to_metres(real[-last:].cpu()).numpy(), stream.to_metres(predicted[-last:].cpu()).numpy(),
-        [f"{name} (m)" for name in stream.sensor_names], "Prequential one-step predictions on the replayed log",
-        xlabel="pair (MDB time step)", labels=("real", "PBGA world model"), unit_range=False,
+        steps.numpy(),
+        stream.to_metres(real[-last:].cpu()).numpy(),
+        stream.to_metres(predicted[-last:].cpu()).numpy(),
+        [f"{name} (m)" for name in stream.sensor_names],
+        "Prequential one-step predictions on the replayed log",
+        xlabel="pair (MDB time step)",
+        labels=("real", "PBGA world model"),
+        unit_range=False,
     )
 
 
 def metrics(summary: dict[str, Any]) -> dict[str, float]:
     """The run's headline numbers for the HParams tab: every learner's mean error."""
-    return {f"error/{name}/{part}": errors[part] for name, errors in summary["error"].items()
-            for part in ("mean", "last_mean")}
+    return {
+        f"error/{name}/{part}": errors[part]
+        for name, errors in summary["error"].items()
+        for part in ("mean", "last_mean")
+    }
 
 
 def table(summary: dict[str, Any]) -> str:

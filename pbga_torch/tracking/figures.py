@@ -36,9 +36,16 @@ def species_area(iterations: Sequence[int], species: Sequence[dict[str, int]], t
     return figure
 
 
-def predictions(times: np.ndarray, simulated: np.ndarray, predicted: np.ndarray, names: Sequence[str], title: str,
-                xlabel: str = "simulated time (s)", labels: tuple[str, str] = ("simulated", "world model"),
-                unit_range: bool = True) -> Figure:
+def predictions(
+    times: np.ndarray,
+    simulated: np.ndarray,
+    predicted: np.ndarray,
+    names: Sequence[str],
+    title: str,
+    xlabel: str = "simulated time (s)",
+    labels: tuple[str, str] = ("simulated", "world model"),
+    unit_range: bool = True,
+) -> Figure:
     """The world model's predictions against the real or simulated values, one panel per
     output (the paper's Figure 6).
 
@@ -69,8 +76,9 @@ def predictions(times: np.ndarray, simulated: np.ndarray, predicted: np.ndarray,
     return figure
 
 
-def curves(iterations: Sequence[int], series: dict[str, Sequence[float]], ylabel: str, title: str,
-           log_scale: bool = False) -> Figure:
+def curves(
+    iterations: Sequence[int], series: dict[str, Sequence[float]], ylabel: str, title: str, log_scale: bool = False
+) -> Figure:
     """Lines over iterations, one per named series (errors, satisfaction, success)."""
     figure = _figure((8, 3.5))
     axes = figure.subplots()

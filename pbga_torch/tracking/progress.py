@@ -33,8 +33,9 @@ class Progress:
         stream: the terminal that ``auto`` looks at.
     """
 
-    def __init__(self, total: int, description: str, mode: str = "auto", every: int = 10,
-                 stream: TextIO | None = None) -> None:
+    def __init__(
+        self, total: int, description: str, mode: str = "auto", every: int = 10, stream: TextIO | None = None
+    ) -> None:
         mode = OneOf(MODES).check("progress", mode)
         self.every = Integer(low=1).check("progress_every", every)
         stream = sys.stderr if stream is None else stream

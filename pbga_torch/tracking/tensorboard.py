@@ -97,8 +97,9 @@ class TensorBoardLogger:
         image = np.asarray(canvas.buffer_rgba())[..., :3]
         self.writer.add_image(tag, image, step, dataformats="HWC")
 
-    def hparams(self, hparams: Mapping[str, float | int | str | bool], metrics: Mapping[str, float],
-                step: int = 0) -> None:
+    def hparams(
+        self, hparams: Mapping[str, float | int | str | bool], metrics: Mapping[str, float], step: int = 0
+    ) -> None:
         """Hyperparameters and final metrics for TensorBoard's HParams tab, written by this
         logger's own writer (one event file per run); each metric is also a scalar at ``step``."""
         experiment, session_start, session_end = hparams_summary(dict(hparams), dict(metrics))
@@ -140,8 +141,9 @@ class NullLogger(TensorBoardLogger):
     def figure(self, tag: str, figure: Figure, step: int) -> None:
         pass
 
-    def hparams(self, hparams: Mapping[str, float | int | str | bool], metrics: Mapping[str, float],
-                step: int = 0) -> None:
+    def hparams(
+        self, hparams: Mapping[str, float | int | str | bool], metrics: Mapping[str, float], step: int = 0
+    ) -> None:
         pass
 
     def close(self) -> None:

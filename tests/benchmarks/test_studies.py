@@ -3,6 +3,7 @@ what they write."""
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 
@@ -26,24 +27,38 @@ def test_the_functions_share_inputs_and_outputs_and_differ():
     x = dynamic_fitness.grid()
     values = [f(x) for f in dynamic_fitness.FUNCTIONS.values()]
     assert x.shape == (64, 2) and all(v.shape == (64, 2) for v in values)
-    assert all(0.0 <= v.min() and v.max() <= 1.0 for v in values)
-    assert all((a - b).square().mean() > 0.02 for i, a in enumerate(values) for b in values[i + 1:])
+    assert all(v.min() >= 0.0 and v.max() <= 1.0 for v in values)
+    assert all((a - b).square().mean() > 0.02 for i, a in enumerate(values) for b in values[i + 1 :])
 
 
 def test_schedules_cycle_back_or_change_at_random_without_repeating():
     assert dynamic_fitness.schedule("cycle", 7, torch.Generator()) == [0, 1, 2, 0, 1, 2, 0]
     order = dynamic_fitness.schedule("random", 50, torch.Generator().manual_seed(3))
-    assert all(a != b for a, b in zip(order, order[1:])) and set(order) == {0, 1, 2}
+    assert all(a != b for a, b in itertools.pairwise(order)) and set(order) == {0, 1, 2}
     assert order == dynamic_fitness.schedule("random", 50, torch.Generator().manual_seed(3))
 
 
 def test_switch_metrics_measure_the_jump_and_the_recovery():
-    errors = torch.tensor([4.0, 3.0, 2.0, 1.0,    # phase 0 ends at 1.0
-                           9.0, 5.0, 1.0, 0.5,    # back to <= 1.0 two generations after the switch
-                           8.0, 7.0, 6.0, 6.0])   # never back to 0.5: censored at the period (4)
+    errors = torch.tensor(
+        [
+            4.0,
+            3.0,
+            2.0,
+            1.0,  # phase 0 ends at 1.0
+            9.0,
+            5.0,
+            1.0,
+            0.5,  # back to <= 1.0 two generations after the switch
+            8.0,
+            7.0,
+            6.0,
+            6.0,
+        ]
+    )  # never back to 0.5: censored at the period (4)
     metrics = dynamic_fitness.switch_metrics(errors, period=4)
-    assert metrics == pytest.approx({"mean_error": errors.mean().item(), "after_switch": 8.5,
-                                     "recovery_generations": 3.0, "recovered": 0.5})
+    assert metrics == pytest.approx(
+        {"mean_error": errors.mean().item(), "after_switch": 8.5, "recovery_generations": 3.0, "recovered": 0.5}
+    )
     assert dynamic_fitness.around_switches(errors, 4).tolist() == pytest.approx([1.5, 0.75, 8.5, 6.0, 3.5, 3.25])
 
 
@@ -112,8 +127,19 @@ def test_per_output_selection_spreads_specialists_and_models_every_output_better
 
 
 def test_the_replay_study_aggregates_seeds(tmp_path):
-    replay_study.main(["--seeds", "2", "--out", str(tmp_path), "--set", "task.pairs=12",
-                       "task.mlp_steps_per_pair=2", "pbga.population=10", "task.memory_capacity=5"])
+    replay_study.main(
+        [
+            "--seeds",
+            "2",
+            "--out",
+            str(tmp_path),
+            "--set",
+            "task.pairs=12",
+            "task.mlp_steps_per_pair=2",
+            "pbga.population=10",
+            "task.memory_capacity=5",
+        ]
+    )
     results = json.loads((tmp_path / "replay_study.json").read_text())
     assert [r["stream"]["scored_pairs"] for r in results["runs"]] == [11, 11]
     assert [r["run"]["seed"] for r in results["runs"]] == [0, 1]

@@ -46,5 +46,5 @@ def test_invalid_architectures_are_refused(kwargs, message):
 
 
 def test_the_engine_refuses_what_is_not_a_config():
-    with pytest.raises(TypeError, match="config must be a pbga_torch.PBGAConfig, got dict"):
+    with pytest.raises(TypeError, match=r"config must be a pbga_torch\.PBGAConfig, got dict"):
         pb.PBGA(pb.Architecture(3, (4,), 2), {"population": 10})

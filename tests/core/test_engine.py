@@ -37,8 +37,9 @@ def assert_same_engine(a: pb.PBGA, b: pb.PBGA) -> None:
     assert torch.equal(a.generator.get_state(), b.generator.get_state())
 
 
-def online_run(engine: pb.PBGA, memory: pb.ShortTermMemory, x: torch.Tensor, y: torch.Tensor,
-               start: int, stop: int) -> None:
+def online_run(
+    engine: pb.PBGA, memory: pb.ShortTermMemory, x: torch.Tensor, y: torch.Tensor, start: int, stop: int
+) -> None:
     """A pair arrives, then a generation, as in the MDB: the fitness changes every step."""
     for t in range(start, stop):
         memory.add(x[t], y[t])
@@ -195,8 +196,12 @@ def test_decomposition_on_outputs_of_disjoint_inputs_reaches_a_low_error():
 
     torch.manual_seed(0)
     mlp = torch.nn.Sequential(
-        torch.nn.Linear(4, 8), torch.nn.Sigmoid(), torch.nn.Linear(8, 8), torch.nn.Sigmoid(),
-        torch.nn.Linear(8, 2), torch.nn.Sigmoid(),
+        torch.nn.Linear(4, 8),
+        torch.nn.Sigmoid(),
+        torch.nn.Linear(8, 8),
+        torch.nn.Sigmoid(),
+        torch.nn.Linear(8, 2),
+        torch.nn.Sigmoid(),
     )
     optimizer = torch.optim.Adam(mlp.parameters(), lr=0.02)
     for _ in range(1500):

@@ -69,7 +69,11 @@ def test_diverse_replaces_the_most_similar_stored_pair():
         (torch.zeros(1, 2, 3), torch.zeros(2), r"inputs must have shape .* got \[1, 2, 3\]"),
         (torch.zeros(3, 3), torch.zeros(2, 2), "same number of pairs, got 3 inputs and 2 targets"),
         (torch.tensor([[0.0, float("nan"), 0.0]]), torch.zeros(1, 2), r"inputs holds non-finite .* \[\[0, 1\]\]"),
-        (torch.zeros(2, 3), torch.tensor([[0.0, 0.0], [float("inf"), 0.0]]), r"targets holds non-finite .* \[\[1, 0\]\]"),
+        (
+            torch.zeros(2, 3),
+            torch.tensor([[0.0, 0.0], [float("inf"), 0.0]]),
+            r"targets holds non-finite .* \[\[1, 0\]\]",
+        ),
     ],
 )
 @pytest.mark.parametrize("policy", ["fifo", "diverse"])

@@ -61,10 +61,12 @@ def assert_neutral(hidden: float, output: float, shares: torch.Tensor) -> None:
         assert abs(share - expected) < tolerance(expected), f"pattern {name} share drifted to {share:.4f}"
 
 
+@pytest.mark.slow
 def test_flat_fitness_keeps_sizes_and_output_patterns_neutral():
     assert_neutral(*neutral_drift_statistics())
 
 
+@pytest.mark.slow
 def test_biased_selection_fails_the_neutrality_test(monkeypatch):
     """Counting an individual once per expressed output (weight 1 in each of its
     processes instead of 1/m) favours individuals that model more outputs."""

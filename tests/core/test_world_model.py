@@ -16,7 +16,7 @@ def assembled(seed: int) -> tuple[pb.Population, torch.Tensor, pb.WorldModel]:
 
 
 def test_each_output_comes_from_its_best_expresser():
-    population, errors, model = assembled(seed=0)
+    _population, errors, model = assembled(seed=0)
     best = errors.argmin(0).tolist()
     covered = {k: m.individual for m in model.networks for k in m.outputs}
     assert covered == dict(enumerate(best))
@@ -44,13 +44,15 @@ def test_a_module_with_an_empty_hidden_layer_predicts_from_biases_alone():
 
 
 def test_describe_uses_the_paper_notation():
-    population, errors, model = assembled(seed=5)
+    population, _errors, model = assembled(seed=5)
     for line, module in zip(model.describe(), model.networks):
         units = ARCH.layout
         i = module.individual
         sizes = [int(population.promoters[i, units.unit_slices[l]].sum()) for l in range(2)]
         label = "output" if len(module.outputs) == 1 else "outputs"
-        assert line == f"5-{sizes[0]}-{sizes[1]}-{len(module.outputs)} -> {label} " + ", ".join(map(str, module.outputs))
+        assert line == f"5-{sizes[0]}-{sizes[1]}-{len(module.outputs)} -> {label} " + ", ".join(
+            map(str, module.outputs)
+        )
 
 
 def test_an_output_nobody_expresses_is_a_clear_error():

@@ -23,8 +23,12 @@ def log(tmp_path, text: str):
 
 
 def test_the_shipped_logs_carry_their_attribution_and_licence():
-    assert {p.name for p in DATA.iterdir()} == {"README.md", "LICENSE.md", "sensor_readings_4.data",
-                                                "sensor_readings_24.data"}
+    assert {p.name for p in DATA.iterdir()} == {
+        "README.md",
+        "LICENSE.md",
+        "sensor_readings_4.data",
+        "sensor_readings_24.data",
+    }
     assert "CC BY 4.0" in (DATA / "README.md").read_text() and "Freire" in (DATA / "LICENSE.md").read_text()
 
 
@@ -33,7 +37,7 @@ def test_the_documented_log_loads_as_four_scaled_sensors_and_two_speeds(tmp_path
     stream = load_stream(StreamConfig(path="wall-following/sensor_readings_4.data"))
     assert len(stream) == 5456 and stream.sensor_names == ("front", "left", "right", "back")
     assert stream.path == FOUR.resolve()
-    assert 0.0 <= stream.perceptions.min() and stream.perceptions.max() <= 1.0
+    assert stream.perceptions.min() >= 0.0 and stream.perceptions.max() <= 1.0
     # Row 1 is "1.687,0.445,2.332,0.429,Slight-Right-Turn": metres / 5, speeds (0.2, -0.3) scaled.
     assert stream.perceptions[0].tolist() == pytest.approx([1.687 / 5, 0.445 / 5, 2.332 / 5, 0.429 / 5])
     assert stream.actions[0].tolist() == pytest.approx([0.7, 0.35])
@@ -44,8 +48,9 @@ def test_the_documented_log_loads_as_four_scaled_sensors_and_two_speeds(tmp_path
 def test_the_minimum_over_the_24_sonars_sectors_is_the_4_distance_log():
     four = load_stream(StreamConfig(path=str(FOUR)))
     # 48 of the 24-sonar readings are a little above 5 m (up to 5.087), none is a minimum.
-    sectors = load_stream(StreamConfig(path=str(DATA / "sensor_readings_24.data"), header=True, sensors=SECTORS,
-                                       sensor_range=(0.0, 5.1)))
+    sectors = load_stream(
+        StreamConfig(path=str(DATA / "sensor_readings_24.data"), header=True, sensors=SECTORS, sensor_range=(0.0, 5.1))
+    )
     assert torch.allclose(sectors.to_metres(sectors.perceptions), four.to_metres(four.perceptions), atol=1e-6)
     assert sectors.labels == four.labels
     assert sectors.lines[0] == 2  # line 1 is the header
@@ -53,8 +58,12 @@ def test_the_minimum_over_the_24_sonars_sectors_is_the_4_distance_log():
 
 def test_mean_reduction_and_pairs_with_a_stride(tmp_path):
     rows = [f"{i}.0,{i + 1}.0,Move-Forward" for i in range(7)]
-    config = StreamConfig(path=str(log(tmp_path, "\n".join(rows) + "\n")), sensors={"ahead": [0, 1]},
-                          reduce="mean", sensor_range=(0.0, 10.0))
+    config = StreamConfig(
+        path=str(log(tmp_path, "\n".join(rows) + "\n")),
+        sensors={"ahead": [0, 1]},
+        reduce="mean",
+        sensor_range=(0.0, 10.0),
+    )
     stream = load_stream(config)
     assert stream.perceptions[:, 0].tolist() == pytest.approx([(2 * i + 1) / 20 for i in range(7)])
     inputs, targets = stream.pairs(stride=3)
@@ -80,8 +89,13 @@ def test_a_bad_row_is_an_error_naming_the_file_and_line(tmp_path, row, reason):
 
 
 def test_skipped_rows_are_counted_and_no_pair_spans_them(tmp_path):
-    rows = ["1.0,1.0,1.0,1.0,Move-Forward", "1.5,1.0,1.0,1.0,Move-Forward", "x,1.0,1.0,1.0,Move-Forward",
-            "2.0,1.0,1.0,1.0,Move-Forward", "2.5,1.0,1.0,1.0,Sharp-Right-Turn"]
+    rows = [
+        "1.0,1.0,1.0,1.0,Move-Forward",
+        "1.5,1.0,1.0,1.0,Move-Forward",
+        "x,1.0,1.0,1.0,Move-Forward",
+        "2.0,1.0,1.0,1.0,Move-Forward",
+        "2.5,1.0,1.0,1.0,Sharp-Right-Turn",
+    ]
     stream = load_stream(StreamConfig(path=str(log(tmp_path, "\n".join(rows))), bad_rows="skip"))
     assert len(stream) == 4 and [line for line, _ in stream.skipped] == [3]
     inputs, targets = stream.pairs()
@@ -103,8 +117,10 @@ def test_a_missing_log_names_the_setting_and_where_it_looked(tmp_path, monkeypat
         ({"sensors": {"front": [-1]}}, r"^StreamConfig.sensors.front\[0\] must be an integer >= 0, got -1"),
         ({"sensors": {}}, r"^StreamConfig.sensors must be a mapping of names to values"),
         ({"sensor_range": [5.0, 0.0]}, r"^StreamConfig.sensor_range must be \[low, high\] with low < high"),
-        ({"commands": {"Move-Forward": [2.0, 0.0]}},
-         r"^StreamConfig.commands.Move-Forward: linear speed 2.0 is outside linear_range \[-0.5, 0.5\]"),
+        (
+            {"commands": {"Move-Forward": [2.0, 0.0]}},
+            r"^StreamConfig.commands.Move-Forward: linear speed 2.0 is outside linear_range \[-0.5, 0.5\]",
+        ),
         ({"commands": {"Move-Forward": [0.1]}}, r"^StreamConfig.commands.Move-Forward must be a list of 2 items"),
         ({"header": "yes"}, r"^StreamConfig.header must be true or false, got 'yes'"),
     ],

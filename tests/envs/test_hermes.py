@@ -1,4 +1,3 @@
-
 import numpy as np
 import pytest
 
@@ -88,7 +87,7 @@ def test_ir_sees_obstacle_in_front():
 
 def test_objective_reading_and_info():
     env = HermesEnv()
-    x, y, yaw = OPEN_POSE
+    x, y, _yaw = OPEN_POSE
     obs, info = env.reset(seed=0, options={"pose": OPEN_POSE, "objective": (x, y + 0.8)})
     assert info["distance"] == pytest.approx(0.8, abs=0.02)
     assert info["angle"] == pytest.approx(np.pi / 2, abs=0.05)

@@ -1,4 +1,3 @@
-
 import numpy as np
 import pytest
 
@@ -50,7 +49,14 @@ def test_virtual_sensors_are_min_of_frontal_sonar_pairs():
             assert obs[sensor] == min(sonars[a], sonars[b])
         np.testing.assert_array_equal(pioneer.world_model_perception(obs), obs[:4])
     assert [pioneer.SONAR_ANGLES[i] for pair in pioneer.VIRTUAL_SENSOR_SONARS for i in pair] == [
-        90, 50, 30, 10, -10, -30, -50, -90,
+        90,
+        50,
+        30,
+        10,
+        -10,
+        -30,
+        -50,
+        -90,
     ]
 
 

@@ -8,7 +8,7 @@ import pytest
 import torch
 
 import pbga_torch as pb
-import pbga_torch.envs  # noqa: F401  (registers the robots)
+import pbga_torch.envs
 from pbga_torch.envs import hermes, pioneer
 from pbga_torch.mdb import MDB, Body, MDBConfig, Robot, Transition, evaluate, trace
 
@@ -47,8 +47,16 @@ SMALL = pb.PBGAConfig(population=100)
 
 
 def line_brain(seed: int = 0, **settings) -> tuple[MDB, Robot]:
-    config = MDBConfig(**{"iterations": 40, "generations_per_iteration": 4, "start_perceptions": 8, "horizon": 4,
-                          "exploration": 0.3, **settings})
+    config = MDBConfig(
+        **{
+            "iterations": 40,
+            "generations_per_iteration": 4,
+            "start_perceptions": 8,
+            "horizon": 4,
+            "exploration": 0.3,
+            **settings,
+        }
+    )
     return MDB(LINE_BODY, 1, config, SMALL, seed=seed), Robot(LineRobot(), LINE_BODY, seed=seed)
 
 
@@ -79,8 +87,9 @@ def test_memories_hold_action_perception_and_satisfaction_pairs():
     expected = torch.tensor(np.concatenate([step.perception, step.unit_action]), dtype=torch.float32)
     torch.testing.assert_close(brain.memory.inputs[0], expected)
     torch.testing.assert_close(brain.memory.targets[0], torch.as_tensor(step.next_perception))
-    torch.testing.assert_close(brain.satisfaction_memory.targets[0, 0],
-                               torch.tensor(float(line_satisfaction(step.next_perception))))
+    torch.testing.assert_close(
+        brain.satisfaction_memory.targets[0, 0], torch.tensor(float(line_satisfaction(step.next_perception)))
+    )
 
 
 def test_exploration_decays_and_the_strategy_acts_in_the_unit_interval():
@@ -185,9 +194,9 @@ def test_the_memory_holds_continued_targets():
 
 
 def test_body_needs_one_feedback_index_per_action():
-    with pytest.raises(ValueError, match="Body.action_feedback"):
+    with pytest.raises(ValueError, match=r"Body\.action_feedback"):
         Body((0, 1, 2, 3), 2, pioneer.satisfaction, action_feedback=(20,))
-    with pytest.raises(ValueError, match="Body.circular must be perception indices"):
+    with pytest.raises(ValueError, match=r"Body\.circular must be perception indices"):
         Body((0, 1), 1, hermes.satisfaction, circular=(5,))
 
 

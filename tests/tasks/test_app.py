@@ -20,8 +20,16 @@ from pbga_torch.tasks.app import compose_config, task_module
 from pbga_torch.tasks.settings import ConfigError, run_config
 
 #: settings that make a run take seconds
-TINY = ["mdb.iterations=3", "pbga.population=30", "mdb.evaluation_episodes=2", "mdb.evaluation_steps=3",
-        "mdb.trace_steps=5", "mdb.start_perceptions=4", "mdb.horizon=2", "progress=none"]
+TINY = [
+    "mdb.iterations=3",
+    "pbga.population=30",
+    "mdb.evaluation_episodes=2",
+    "mdb.evaluation_steps=3",
+    "mdb.trace_steps=5",
+    "mdb.start_perceptions=4",
+    "mdb.horizon=2",
+    "progress=none",
+]
 PBGA = Path(sys.executable).with_name("pbga")
 README = Path(__file__).resolve().parents[2] / "README.md"
 
@@ -29,8 +37,9 @@ README = Path(__file__).resolve().parents[2] / "README.md"
 def readme_main_command() -> list[str]:
     """The README's main command: the first ``pbga`` command of its shell blocks, as words."""
     blocks = re.findall(r"```(?:bash|sh|console)\n(.*?)```", README.read_text(), re.S)
-    commands = [m.group(1).split() for block in blocks
-                for m in re.finditer(r"(?:^|&&)\s*(pbga\b[^#&\n]*)", block, re.M)]
+    commands = [
+        m.group(1).split() for block in blocks for m in re.finditer(r"(?:^|&&)\s*(pbga\b[^#&\n]*)", block, re.M)
+    ]
     assert commands, "README.md shows no `pbga` command"
     return commands[0]
 
@@ -87,9 +96,12 @@ def test_a_refused_env_argument_names_the_key():
 
 @pytest.mark.parametrize(
     ("override", "message"),
-    [("seed=-1", r"^seed must be an integer >= 0"), ("threads=0", r"^threads must be an integer >= 1"),
-     ("progress=sometimes", r"^progress must be one of \['auto', 'bar', 'log', 'none'\]"),
-     ("device=tpu9", r"^device must name")],
+    [
+        ("seed=-1", r"^seed must be an integer >= 0"),
+        ("threads=0", r"^threads must be an integer >= 1"),
+        ("progress=sometimes", r"^progress must be one of \['auto', 'bar', 'log', 'none'\]"),
+        ("device=tpu9", r"^device must name"),
+    ],
 )
 def test_shared_settings_are_checked(override, message):
     with pytest.raises(ConfigError, match=message):
@@ -100,10 +112,16 @@ def test_shared_settings_are_checked(override, message):
     ("launcher", "target", "setting"),
     [
         ("joblib", "hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher", ("n_jobs", 2)),
-        ("submitit_slurm", "hydra_plugins.hydra_submitit_launcher.submitit_launcher.SlurmLauncher",
-         ("cpus_per_task", 2)),
-        ("ray", "hydra_plugins.hydra_ray_launcher.ray_launcher.RayLauncher", ("ray", {"init": {"address": None},
-                                                                                  "remote": {"num_cpus": 2}})),
+        (
+            "submitit_slurm",
+            "hydra_plugins.hydra_submitit_launcher.submitit_launcher.SlurmLauncher",
+            ("cpus_per_task", 2),
+        ),
+        (
+            "ray",
+            "hydra_plugins.hydra_ray_launcher.ray_launcher.RayLauncher",
+            ("ray", {"init": {"address": None}, "remote": {"num_cpus": 2}}),
+        ),
     ],
 )
 @pytest.mark.filterwarnings("ignore:\\s*'hydra/launcher/\\w+' is validated against ConfigStore schema")
@@ -124,17 +142,29 @@ def read_events(folder: Path) -> EventAccumulator:
 def test_the_readme_main_command_writes_models_summary_figures_and_events(tmp_path):
     program, *arguments = readme_main_command()
     assert program == "pbga"
-    result = subprocess.run([str(PBGA), *arguments, *TINY, f"hydra.run.dir={tmp_path}"], capture_output=True,
-                            text=True, timeout=300)
+    result = subprocess.run(
+        [str(PBGA), *arguments, *TINY, f"hydra.run.dir={tmp_path}"], capture_output=True, text=True, timeout=300
+    )
     assert result.returncode == 0, result.stderr[-3000:]
     summary = json.loads((tmp_path / "summary.json").read_text())
-    assert summary["run"] == {"task": "mdb", "robot": "hermes", "seed": 0, "iterations": 3, "memory_size": 3,
-                              "threads": 1}
+    assert summary["run"] == {
+        "task": "mdb",
+        "robot": "hermes",
+        "seed": 0,
+        "iterations": 3,
+        "memory_size": 3,
+        "threads": 1,
+    }
     assert [e["iteration"] for e in summary["evaluations"]] == [1, 3]
     assert summary["timing"]["real_time_factor"] > 0
     assert all(m.startswith("3-") for m in summary["world_model"]["modules"])
-    for name in ("predictions", "world_model_errors", "species_world_model", "species_internal_model",
-                 "species_strategy"):
+    for name in (
+        "predictions",
+        "world_model_errors",
+        "species_world_model",
+        "species_internal_model",
+        "species_strategy",
+    ):
         assert (tmp_path / f"{name}.png").read_bytes()[:4] == b"\x89PNG"
     state = torch.load(tmp_path / "world_model.pt")
     assert all(k.startswith("networks.") for k in state)
@@ -145,8 +175,15 @@ def test_the_readme_main_command_writes_models_summary_figures_and_events(tmp_pa
     events = read_events(tmp_path / "tensorboard")
     scalars = events.Tags()["scalars"]
     assert [e.step for e in events.Scalars("world_model/best_error/1")] == [1, 2, 3]
-    assert {"world_model/species/11", "strategy/species/1", "internal_model/expressed/hidden",
-            "mdb/satisfaction", "task/success", "time/real_time_factor", "summary/task/success_last"} <= set(scalars)
+    assert {
+        "world_model/species/11",
+        "strategy/species/1",
+        "internal_model/expressed/hidden",
+        "mdb/satisfaction",
+        "task/success",
+        "time/real_time_factor",
+        "summary/task/success_last",
+    } <= set(scalars)
     assert not {"summary/run/seed", "summary/timing/threads", "summary/seed"} & set(scalars)
     assert {"figures/predictions", "figures/species_world_model"} <= set(events.Tags()["images"])
     assert "world_model/modules/text_summary" in events.Tags()["tensors"]
@@ -166,8 +203,9 @@ def layout_charts(events: EventAccumulator) -> dict[str, dict[str, list[str]]]:
 
 @pytest.mark.slow
 def test_the_main_command_refuses_a_bad_value_naming_it(tmp_path):
-    result = subprocess.run([str(PBGA), "mdb.iterations=0", f"hydra.run.dir={tmp_path}"], capture_output=True,
-                            text=True, timeout=120)
+    result = subprocess.run(
+        [str(PBGA), "mdb.iterations=0", f"hydra.run.dir={tmp_path}"], capture_output=True, text=True, timeout=120
+    )
     assert result.returncode == 2
     assert result.stderr.strip().splitlines()[-1] == "pbga: error: mdb.iterations must be an integer >= 1, got 0"
     assert "Traceback" not in result.stderr
@@ -175,8 +213,12 @@ def test_the_main_command_refuses_a_bad_value_naming_it(tmp_path):
 
 @pytest.mark.slow
 def test_a_run_outside_a_terminal_logs_its_progress(tmp_path):
-    result = subprocess.run([str(PBGA), *TINY, "progress=auto", "progress_every=2", f"hydra.run.dir={tmp_path}"],
-                            capture_output=True, text=True, timeout=300)
+    result = subprocess.run(
+        [str(PBGA), *TINY, "progress=auto", "progress_every=2", f"hydra.run.dir={tmp_path}"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert result.returncode == 0, result.stderr[-3000:]
     lines = [line for line in (tmp_path / "app.log").read_text().splitlines() if "MDB hermes" in line]
     assert [re.search(r"MDB hermes (\d+)/3", line).group(1) for line in lines] == ["2", "3"]
@@ -185,8 +227,13 @@ def test_a_run_outside_a_terminal_logs_its_progress(tmp_path):
 
 @pytest.mark.slow
 def test_the_replay_runs_from_the_command_line_into_its_own_folder(tmp_path):
-    result = subprocess.run([str(PBGA), "task=replay", "task.pairs=30", "pbga.population=20", "logger=none",
-                             "progress=none"], capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    result = subprocess.run(
+        [str(PBGA), "task=replay", "task.pairs=30", "pbga.population=20", "logger=none", "progress=none"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=tmp_path,
+    )
     assert result.returncode == 0, result.stderr[-3000:]
     (run,) = (tmp_path / "outputs" / "replay" / "wall-following").iterdir()
     summary = json.loads((run / "summary.json").read_text())
@@ -197,8 +244,17 @@ def test_the_replay_runs_from_the_command_line_into_its_own_folder(tmp_path):
 @pytest.mark.slow
 @pytest.mark.parametrize("launcher", ["joblib", "submitit_local"])
 def test_a_two_job_sweep(tmp_path, launcher):
-    command = [sys.executable, "-m", "pbga_torch", "-m", "robot=hermes,pioneer", f"hydra/launcher={launcher}",
-               *TINY, "logger=tensorboard", f"hydra.sweep.dir={tmp_path}"]
+    command = [
+        sys.executable,
+        "-m",
+        "pbga_torch",
+        "-m",
+        "robot=hermes,pioneer",
+        f"hydra/launcher={launcher}",
+        *TINY,
+        "logger=tensorboard",
+        f"hydra.sweep.dir={tmp_path}",
+    ]
     result = subprocess.run(command, capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr[-3000:]
     assert "ConfigStore schema" not in result.stderr

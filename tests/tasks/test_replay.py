@@ -12,6 +12,7 @@ from pbga_torch.tasks.app import compose_config, task_module
 from pbga_torch.tasks.settings import ConfigError
 from pbga_torch.tracking.tensorboard import NullLogger, TensorBoardLogger
 
+
 def replay_settings(*overrides: str) -> replay.ReplaySettings:
     return replay.settings(compose_config(["task=replay", "progress=none", *overrides]))
 
@@ -115,5 +116,7 @@ def test_an_override_the_replay_does_not_read_is_refused_when_composed(override)
 
 
 def test_a_stretch_beyond_the_log_is_an_error_naming_it(tmp_path):
-    with pytest.raises(ConfigError, match=r"task.start=1000, task.pairs=200: the log .* has only 1091 pairs at task.stride=5"):
+    with pytest.raises(
+        ConfigError, match=r"task.start=1000, task.pairs=200: the log .* has only 1091 pairs at task.stride=5"
+    ):
         replay.run(replay_settings("task.start=1000", "task.pairs=200"), NullLogger(), tmp_path)

@@ -13,8 +13,9 @@ from pbga_torch.tracking.tensorboard import NullLogger, TensorBoardLogger
 
 
 def events(log_dir) -> EventAccumulator:
-    accumulator = EventAccumulator(str(log_dir), size_guidance={"scalars": 0, "histograms": 0, "images": 0,
-                                                                "tensors": 0})
+    accumulator = EventAccumulator(
+        str(log_dir), size_guidance={"scalars": 0, "histograms": 0, "images": 0, "tensors": 0}
+    )
     accumulator.Reload()
     return accumulator
 
@@ -49,7 +50,9 @@ def test_engine_errors_speciation_and_expression_are_logged(tmp_path, engine):
     histograms = read.Histograms("world_model/expressed_units/hidden1")
     assert [h.step for h in histograms] == [2, 4]
     assert histograms[-1].histogram_value.num == 30
-    assert set(tags["histograms"]) == {f"world_model/expressed_units/{layer}" for layer in ("hidden0", "hidden1", "output")}
+    assert set(tags["histograms"]) == {
+        f"world_model/expressed_units/{layer}" for layer in ("hidden0", "hidden1", "output")
+    }
 
 
 def test_text_figures_and_hparams_are_logged(tmp_path):
@@ -67,6 +70,21 @@ def test_text_figures_and_hparams_are_logged(tmp_path):
     assert "task/success_last" in read.Tags()["scalars"]
     plugins = read.PluginTagToContent("hparams")
     assert "_hparams_/session_start_info" in plugins
+    assert len(list(tmp_path.iterdir())) == 1  # the hparams share the run's one event file
+
+
+def test_the_custom_scalars_layout_gathers_each_engines_charts(tmp_path):
+    from tensorboard.plugins.custom_scalar import layout_pb2
+
+    with TensorBoardLogger(tmp_path) as logger:
+        logger.layout(["world_model", "strategy"], {"task": {"success": [r"^task/success"]}})
+    proto = events(tmp_path).Tensors("custom_scalars__config__")[0].tensor_proto.string_val[0]
+    layout = layout_pb2.Layout.FromString(proto)
+    charts = {c.title: {chart.title: list(chart.multiline.tag) for chart in c.chart} for c in layout.category}
+    assert list(charts) == ["world_model", "strategy", "task"]
+    assert charts["world_model"]["species (individuals per output pattern)"] == ["^world_model/species/"]
+    assert charts["strategy"]["best error per output"] == ["^strategy/best_error/"]
+    assert charts["task"] == {"success": ["^task/success"]}
 
 
 def test_null_logger_writes_nothing(tmp_path, engine):
