@@ -12,34 +12,12 @@ robot runs), :mod:`pbga_torch.tracking` (TensorBoard and figures) and
 
 from importlib.metadata import PackageNotFoundError, version
 
-from pbga_torch.core import (
-    PBGA,
-    Architecture,
-    FitnessFunction,
-    GenerationStats,
-    ModuleNetwork,
-    PBGAConfig,
-    Phenotype,
-    Population,
-    ShortTermMemory,
-    WorldModel,
-)
+from pbga_torch import core
+from pbga_torch.core import *  # noqa: F403  (the engine's public names are the package's)
 
 try:
     __version__ = version("pbga_torch")
 except PackageNotFoundError:  # run from a source tree that is not installed
     __version__ = "0+unknown"
 
-__all__ = [
-    "PBGA",
-    "Architecture",
-    "FitnessFunction",
-    "GenerationStats",
-    "ModuleNetwork",
-    "PBGAConfig",
-    "Phenotype",
-    "Population",
-    "ShortTermMemory",
-    "WorldModel",
-    "__version__",
-]
+__all__ = [*core.__all__, "__version__"]

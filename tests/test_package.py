@@ -19,5 +19,5 @@ def test_importing_the_package_loads_no_application_dependency():
 
 
 def test_the_public_api_is_the_engines():
-    assert set(pb.__all__) == {*pb.core.__all__} - {"pattern_name"} | {"__version__"}
+    assert set(pb.__all__) == {*pb.core.__all__, "__version__"}
     assert pb.__version__ and pb.PBGA is pb.core.engine.PBGA
