@@ -139,8 +139,7 @@ class ActionPerceptionStream:
             ``[N, n_sensors]`` (sensors at t + stride), for every t whose successor is
             ``stride`` lines further down the file (a skipped row breaks the chain).
         """
-        if not isinstance(stride, int) or stride < 1:
-            raise ValueError(f"stride must be an integer >= 1, got {stride!r}")
+        stride = Integer(low=1).check("stride", stride)
         now = torch.arange(0, max(len(self) - stride, 0), stride)
         later = now + stride
         consecutive = self.lines[later] - self.lines[now] == stride

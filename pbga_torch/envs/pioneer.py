@@ -79,6 +79,10 @@ _SETTLE_STEPS = 25
 _ROBOT_CLEARANCE = 0.4
 
 
+#: The side of the wall to follow.
+SIDES = OneOf(("right", "left"))
+
+
 def world_model_perception(obs):
     """The 4 virtual sensors of observations, shape (..., 4)."""
     return obs[..., WORLD_MODEL_PERCEPTION]
@@ -94,8 +98,7 @@ def satisfaction(obs, wall_distance: float = 0.5, side: str = "right"):
 
     ``obs`` is an array of shape (..., 22); ``side`` is "right" or "left".
     """
-    if side not in ("right", "left"):
-        raise ValueError(f"side must be 'right' or 'left', got {side!r}")
+    side = SIDES.check("side", side)
     obs = np.asarray(obs, dtype=np.float64)
     side_range = obs[..., RIGHT if side == "right" else LEFT] * SONAR_MAX_RANGE
     front_range = np.minimum(obs[..., FRONT_LEFT], obs[..., FRONT_RIGHT]) * SONAR_MAX_RANGE
@@ -126,7 +129,7 @@ class PioneerEnv(RobotEnv):
     ):
         super().__init__("pioneer.xml", period, max_steps, render_mode)
         self.wall_distance = Real(0.0, SONAR_MAX_RANGE / 2, low_open=True).check("wall_distance", wall_distance)
-        self.follow_side = OneOf(("right", "left")).check("follow_side", follow_side)
+        self.follow_side = SIDES.check("follow_side", follow_side)
         self.terminate_on_collision = Flag().check("terminate_on_collision", terminate_on_collision)
 
         model = self.sim.model

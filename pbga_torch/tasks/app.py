@@ -33,6 +33,7 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
+from pbga_torch.core.checks import OneOf
 from pbga_torch.tasks.settings import ConfigError, check_keys, run_config
 from pbga_torch.tasks.summary import write_summary
 from pbga_torch.tracking.tensorboard import TensorBoardLogger
@@ -57,9 +58,10 @@ def compose_config(overrides: Sequence[str] = ()) -> DictConfig:
 
 def task_module(cfg: DictConfig) -> ModuleType:
     """The module of the task ``cfg.task.name``, with the top-level keys checked against it."""
-    name = cfg.task.name
-    if name not in TASKS:
-        raise ConfigError(f"task.name must be one of {list(TASKS)}, got {name!r}")
+    try:
+        name = OneOf(tuple(TASKS)).check("task.name", cfg.task.name)
+    except ValueError as error:
+        raise ConfigError(str(error)) from None
     module = importlib.import_module(TASKS[name])
     check_keys(cfg, name, module.GROUPS)
     return module
