@@ -35,6 +35,7 @@ to place the robot and the beacon instead of sampling them.
 
 import gymnasium as gym
 import numpy as np
+from numpy.typing import ArrayLike
 
 from pbga_torch.core.checks import Real
 from pbga_torch.envs.mujoco_model import RobotEnv, rangefinder_distances, unit_interval, wrap_angle
@@ -91,12 +92,12 @@ def tripod_gait(turn: float, times: np.ndarray) -> np.ndarray:
     return targets
 
 
-def world_model_perception(obs):
+def world_model_perception(obs: ArrayLike) -> ArrayLike:
     """The (distance, angle) part of observations, shape (..., 2)."""
     return obs[..., WORLD_MODEL_PERCEPTION]
 
 
-def satisfaction(obs):
+def satisfaction(obs: ArrayLike) -> ArrayLike:
     """Closeness to the objective in [0, 1]: (1 - distance) * (1 - |angle| / (2 pi)).
 
     1 on the objective facing it, half of the closeness when facing away, 0 at the
@@ -144,7 +145,7 @@ class HermesEnv(RobotEnv):
         x, y = self.sim.model.site_pos[self._objective_site, :2]
         return float(x), float(y)
 
-    def reset(self, *, seed: int | None = None, options: dict | None = None):
+    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
         super().reset(seed=seed)
         options = options or {}
         x, y, yaw = self.start_pose(options, _ROBOT_CLEARANCE)
@@ -154,7 +155,7 @@ class HermesEnv(RobotEnv):
         self._gait_time = 0.0
         return self._observe()
 
-    def step(self, action):
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
         turn = float(np.clip(np.asarray(action, dtype=np.float64).reshape(-1)[0], -1.0, 1.0))
         times = self._gait_time + self.sim.timestep * np.arange(self.substeps)
         self.sim.simulate(tripod_gait(turn, times))

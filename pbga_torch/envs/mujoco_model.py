@@ -14,6 +14,7 @@ from typing import ClassVar
 import gymnasium as gym
 import mujoco
 import numpy as np
+from numpy.typing import ArrayLike
 
 from pbga_torch.core.checks import Integer, Real
 
@@ -94,12 +95,12 @@ def rangefinder_distances(readings: np.ndarray, max_range: float) -> np.ndarray:
     return np.where((readings < 0.0) | (readings > max_range), max_range, readings)
 
 
-def wrap_angle(angle):
+def wrap_angle(angle: ArrayLike) -> np.ndarray:
     """Wrap angles to [-pi, pi)."""
     return (np.asarray(angle) + np.pi) % (2.0 * np.pi) - np.pi
 
 
-def unit_interval(value, low: float, high: float):
+def unit_interval(value: ArrayLike, low: float, high: float) -> np.ndarray:
     """Affine map of [low, high] onto [0, 1], clipped."""
     return np.clip((np.asarray(value, dtype=np.float64) - low) / (high - low), 0.0, 1.0)
 

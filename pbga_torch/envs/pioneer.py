@@ -36,6 +36,7 @@ of sampling a pose in free space.
 
 import gymnasium as gym
 import numpy as np
+from numpy.typing import ArrayLike
 
 from pbga_torch.core.checks import Flag, OneOf, Real
 from pbga_torch.envs.mujoco_model import RobotEnv, rangefinder_distances, unit_interval
@@ -83,12 +84,12 @@ _ROBOT_CLEARANCE = 0.4
 SIDES = OneOf(("right", "left"))
 
 
-def world_model_perception(obs):
+def world_model_perception(obs: ArrayLike) -> ArrayLike:
     """The 4 virtual sensors of observations, shape (..., 4)."""
     return obs[..., WORLD_MODEL_PERCEPTION]
 
 
-def satisfaction(obs, wall_distance: float = 0.5, side: str = "right"):
+def satisfaction(obs: ArrayLike, wall_distance: float = 0.5, side: str = "right") -> np.ndarray:
     """Wall-following satisfaction in [0, 1], the mean of three terms.
 
     - wall: 1 - |d - wall_distance| / wall_distance (clipped at 0), with d (m) the
@@ -141,17 +142,17 @@ class PioneerEnv(RobotEnv):
         self.action_space = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
         self.observation_space = gym.spaces.Box(0.0, 1.0, (22,), np.float32)
 
-    def satisfaction(self, obs):
+    def satisfaction(self, obs: ArrayLike) -> np.ndarray:
         """:func:`satisfaction` with this environment's wall distance and side."""
         return satisfaction(obs, self.wall_distance, self.follow_side)
 
-    def reset(self, *, seed: int | None = None, options: dict | None = None):
+    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
         super().reset(seed=seed)
         x, y, yaw = self.start_pose(options or {}, _ROBOT_CLEARANCE)
         self.settle(x, y, self.wheel_radius, yaw, _SETTLE_STEPS)
         return self._observe()
 
-    def step(self, action):
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
         linear, angular = np.clip(np.asarray(action, dtype=np.float64).reshape(-1)[:2], -1.0, 1.0)
         speed = linear * MAX_LINEAR_SPEED
         turn = angular * MAX_ANGULAR_SPEED * self.wheel_track / 2

@@ -25,7 +25,7 @@ import numpy as np
 import torch
 
 from pbga_torch.core.config import PBGAConfig
-from pbga_torch.core.engine import PBGA, GenerationStats
+from pbga_torch.core.engine import PBGA, FitnessFunction, GenerationStats
 from pbga_torch.core.express import Phenotype
 from pbga_torch.core.genome import Architecture, Population
 from pbga_torch.core.memory import ShortTermMemory
@@ -193,7 +193,7 @@ class MDB:
         self.strategy = Strategy(self.strategies.population, best)
         return Evolution(world, internal, strategy, 1.0 - float(errors[best]), model)
 
-    def strategy_fitness(self, world_model: WorldModel, internal_model: WorldModel):
+    def strategy_fitness(self, world_model: WorldModel, internal_model: WorldModel) -> FitnessFunction:
         """The strategies' fitness for this iteration: each candidate is rolled ``horizon``
         steps through ``world_model`` from the same remembered perceptions; its error, on
         each action it expresses, is 1 - the mean predicted satisfaction.
