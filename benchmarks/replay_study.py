@@ -96,9 +96,7 @@ def main(argv: list[str] | None = None) -> list[Path]:
     parser = study_parser(__doc__, "replay_study")
     parser.add_argument("--seeds", type=int, default=5)
     parser.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE")
-    args = parse_study_args(parser, argv)
-    if args.seeds < 1:
-        parser.error(f"--seeds must be an integer >= 1, got {args.seeds}")
+    args = parse_study_args(parser, argv, {"seeds": 1})
     paths = publish(args.out, "replay_study", study(args.seeds, args.set, args.out), report)
     shutil.copy(args.out / "seed_0" / "replay_predictions.png", args.out / "replay_predictions.png")
     return paths + [args.out / "replay_predictions.png"]

@@ -63,11 +63,16 @@ def study_parser(doc: str, name: str) -> argparse.ArgumentParser:
     return parser
 
 
-def parse_study_args(parser: argparse.ArgumentParser, argv: list[str] | None) -> argparse.Namespace:
-    """Parse the command line and set torch's intra-op threads from it."""
+def parse_study_args(
+    parser: argparse.ArgumentParser, argv: list[str] | None, minimums: dict[str, int] | None = None
+) -> argparse.Namespace:
+    """Parse the command line, check ``--threads`` and the ``minimums`` of the study's own
+    integer options (a usage error naming the option), and set torch's intra-op threads."""
     args = parser.parse_args(argv)
-    if args.threads < 1:
-        parser.error(f"--threads must be an integer >= 1, got {args.threads}")
+    try:
+        check_minimums(args, {"threads": 1, **(minimums or {})})
+    except ValueError as error:
+        parser.error(str(error))
     torch.set_num_threads(args.threads)
     return args
 
