@@ -120,7 +120,7 @@ def test_shared_settings_are_checked(override, message):
         (
             "ray",
             "hydra_plugins.hydra_ray_launcher.ray_launcher.RayLauncher",
-            ("ray", {"init": {"address": None}, "remote": {"num_cpus": 2}}),
+            ("ray", {"init": {"address": None, "object_store_memory": None}, "remote": {"num_cpus": 1}}),
         ),
     ],
 )
