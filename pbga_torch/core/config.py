@@ -21,15 +21,21 @@ class PBGAConfig:
         promoter_probability: chance that a promoter is on at initialization, in [0, 1].
             0.5 keeps initialization neutral.
         init_scale: initial weights and biases are uniform in [-init_scale, init_scale].
-        crossover_rate: chance, per offspring, that its weights, biases and gains come
-            from both parents (unit by unit, each unit's genes from one parent), in [0, 1].
-        promoter_crossover_rate: the same for its promoter genes, in [0, 1]. Switching a
-            promoter switches a whole unit, so it is normally much lower.
+        crossover_rate: chance, per offspring, that its units come from both parents,
+            each unit whole (its promoter, weights, bias and gain) from one of them, in
+            [0, 1].
+        promoter_crossover_rate: chance, per offspring, of a second crossover of its
+            promoters alone, each from either parent, in [0, 1]. It can switch on the
+            other parent's unselected intron; 0 (the default) keeps every unit whole, as
+            in the paper, where the promoter heads its unit's block.
         mutation_rate: chance, per weight, bias or gain gene, of a Gaussian perturbation.
         mutation_scale: standard deviation of that perturbation (> 0).
         promoter_mutation_rate: chance, per promoter gene, that it flips, in [0, 1].
         tournament_size: candidates per parent draw in each per-output selection (>= 1).
-        elitism: the best individual for each output survives unchanged.
+        elitism: the best expresser of each output survives unchanged (an individual
+            best on several outputs once); the elites are charged to their outputs'
+            selection processes so that the generation stays neutral
+            (:mod:`pbga_torch.core.selection`). Needs ``population`` > the outputs.
         eval_budget_bytes: activations of one evaluation chunk stay under this (>= 1);
             the population is evaluated in chunks when it would not fit.
         dtype: "float32" or "float64" for the genes and the evaluation.
@@ -39,7 +45,7 @@ class PBGAConfig:
     promoter_probability: float = setting(0.5, PROBABILITY)
     init_scale: float = setting(2.0, POSITIVE)
     crossover_rate: float = setting(0.1, PROBABILITY)
-    promoter_crossover_rate: float = setting(0.05, PROBABILITY)
+    promoter_crossover_rate: float = setting(0.0, PROBABILITY)
     mutation_rate: float = setting(0.1, PROBABILITY)
     mutation_scale: float = setting(0.5, POSITIVE)
     promoter_mutation_rate: float = setting(0.01, PROBABILITY)

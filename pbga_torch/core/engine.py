@@ -73,6 +73,11 @@ class PBGA:
         self.config = config if config is not None else PBGAConfig()
         if not isinstance(self.config, PBGAConfig):
             raise TypeError(f"config must be a pbga_torch.PBGAConfig, got {type(self.config).__name__}")
+        if self.config.elitism and self.config.population <= arch.n_outputs:
+            raise ValueError(
+                f"PBGAConfig.population ({self.config.population}) must exceed the {arch.n_outputs} outputs "
+                f"of the architecture when elitism is on: up to one elite per output, and at least one offspring"
+            )
         self.device = torch.device(device)
         self.generator = torch.Generator(self.device).manual_seed(seed)
         self.population = Population.random(
@@ -120,17 +125,19 @@ class PBGA:
         elites = (
             selection.select_elites(self.errors, patterns, weights, self.generator)
             if self.config.elitism
-            else torch.empty(0, dtype=torch.long, device=self.device)
+            else selection.Elites.none(self.arch.n_outputs, self.device)
         )
+        candidate_weights, draws = selection.charged_draws(weights, patterns, elites.charge)
         parents = selection.select_parents(
             selection.ranking_errors(self.errors, patterns),
-            weights,
-            self.config.population - len(elites),
+            candidate_weights,
+            draws,
+            self.config.population - len(elites.indices),
             self.config.tournament_size,
             self.generator,
         )
         offspring = reproduce(self.population, parents, self.config, self.generator)
-        kept = self.population[elites]
+        kept = self.population[elites.indices]
         return Population(
             self.arch,
             torch.cat([kept.promoters, offspring.promoters]),
@@ -143,12 +150,21 @@ class PBGA:
         population = self.population if population is None else population
         if isinstance(fitness, ShortTermMemory):
             self._check_memory(fitness)
-            return memory_errors(
+            # A memory on another device or in another dtype is moved, not refused.
+            genes = population.genes
+            errors = memory_errors(
                 population,
-                fitness.inputs.to(population.genes.dtype),
-                fitness.targets.to(population.genes.dtype),
+                fitness.inputs.to(device=genes.device, dtype=genes.dtype),
+                fitness.targets.to(device=genes.device, dtype=genes.dtype),
                 self.config.eval_budget_bytes,
             )
+            if torch.isnan(errors).any():
+                individuals = torch.isnan(errors).any(1).nonzero().squeeze(1).tolist()[:10]
+                raise ValueError(
+                    f"the memory gave NaN errors for individuals {individuals} "
+                    f"(inputs too large for {genes.dtype} once weighted?)"
+                )
+            return errors
         if not callable(fitness):
             raise TypeError(f"fitness must be a ShortTermMemory or a callable, got {type(fitness).__name__}")
         patterns = population.output_patterns()
@@ -214,9 +230,23 @@ class PBGA:
             "memory": None if self.memory is None else self.memory.state_dict(),
         }
 
-    def load_state_dict(self, state: dict[str, Any]) -> None:
-        """Restore a state from :meth:`state_dict`. A saved memory is loaded into
-        :attr:`memory` in place when there is one, else a new memory is made."""
+    def load_state_dict(self, state: dict[str, Any], strict: bool = True) -> None:
+        """Restore a state from :meth:`state_dict`.
+
+        Args:
+            state: from :meth:`state_dict`.
+            strict: refuse a state saved under other settings (any :class:`PBGAConfig`
+                field); False takes the population, errors, generator and memory of such
+                a state and keeps this engine's settings. The architecture and the
+                population size must match either way.
+
+        A saved memory is loaded into :attr:`memory` in place when there is one, else a
+        new memory is made; a state saved without a memory leaves none attached.
+
+        Raises:
+            ValueError: naming the architecture, the population size or (when strict) the
+                first setting that differs.
+        """
         saved = Architecture(**{**state["arch"], "hidden": tuple(state["arch"]["hidden"])})
         if saved != self.arch:
             raise ValueError(f"the saved engine has architecture {saved}, this one {self.arch}")
@@ -225,14 +255,23 @@ class PBGA:
                 f"the saved population has {state['genes'].shape[0]} individuals, "
                 f"this engine's config says {self.config.population}"
             )
+        if strict:
+            ours = dataclasses.asdict(self.config)
+            for name, value in state["config"].items():
+                if ours.get(name) != value:
+                    raise ValueError(
+                        f"the saved engine has PBGAConfig.{name}={value!r}, this one {ours.get(name)!r} "
+                        f"(load_state_dict(state, strict=False) keeps this engine's settings)"
+                    )
         population = Population(
             self.arch, state["promoters"].to(self.device), state["genes"].to(self.device, self.config.torch_dtype)
         )
-        if state["memory"] is not None:
-            if self.memory is None:
-                self.memory = ShortTermMemory.from_state_dict(state["memory"], self.device)
-            else:
-                self.memory.load_state_dict(state["memory"])
+        if state["memory"] is None:
+            self.memory = None
+        elif self.memory is None:
+            self.memory = ShortTermMemory.from_state_dict(state["memory"], self.device)
+        else:
+            self.memory.load_state_dict(state["memory"])
         self.population = population
         self.errors = None if state["errors"] is None else state["errors"].to(self.device)
         self.generation = int(state["generation"])

@@ -14,6 +14,8 @@ import torch
 from pbga_torch.core.checks import Integer, OneOf
 
 POLICIES = ("fifo", "diverse")
+#: Inputs closer than this in every entry are the same situation for ``"diverse"``.
+MATCH_TOLERANCE = 1e-6
 
 
 class ShortTermMemory:
@@ -23,9 +25,14 @@ class ShortTermMemory:
         capacity: pairs kept (>= 1).
         n_inputs: width of an input vector.
         n_outputs: width of a target vector.
-        policy: what a new pair replaces once the memory is full: ``"fifo"`` the oldest
-            pair, ``"diverse"`` the stored pair most similar to it (smallest Euclidean
-            distance over inputs and targets together), which keeps rare situations.
+        policy: ``"fifo"``: a new pair replaces the oldest once the memory is full.
+            ``"diverse"``: a new pair replaces a stored pair whose inputs match its own
+            (every input within :data:`MATCH_TOLERANCE`: the same situation, whose newest
+            outcome is the one that holds); else it is appended while there is room; else
+            it replaces the stored pair nearest to it in input space, distances measured
+            in units of each input's standard deviation over the stored pairs (an input
+            that does not vary counts in its own units). Rare situations stay, and a
+            changed world does not leave contradictory pairs behind.
         device, dtype: where and how the pairs are stored.
     """
 
@@ -93,15 +100,16 @@ class ShortTermMemory:
             value = value[None]
         if value.dim() != 2 or value.shape[1] != width:
             raise ValueError(f"{name} must have shape [{width}] or [B, {width}], got {shape}")
-        if not value.is_floating_point():
-            value = value.to(self._inputs.dtype)
+        # Checked after the cast: a finite float64 such as 1e39 is inf in a float32 memory.
+        value = value.to(device=self._inputs.device, dtype=self._inputs.dtype)
         bad = ~torch.isfinite(value)
         if bad.any():
             where = bad.nonzero().tolist()[:5]
             raise ValueError(
-                f"{name} holds non-finite values (NaN or inf) at [row, column] {where}{' ...' if bad.sum() > 5 else ''}"
+                f"{name} holds values that are not finite as {self._inputs.dtype} (NaN, inf, or beyond its range) "
+                f"at [row, column] {where}{' ...' if bad.sum() > 5 else ''}"
             )
-        return value.to(device=self._inputs.device, dtype=self._inputs.dtype)
+        return value
 
     def _add_fifo(self, inputs: torch.Tensor, targets: torch.Tensor) -> None:
         if inputs.shape[0] > self.capacity:
@@ -113,12 +121,17 @@ class ShortTermMemory:
         self._size = min(self.capacity, self._size + inputs.shape[0])
 
     def _add_diverse(self, inputs: torch.Tensor, targets: torch.Tensor) -> None:
-        if self._size < self.capacity:
+        stored = self.inputs
+        matches = ((stored - inputs).abs() <= MATCH_TOLERANCE).all(1).nonzero()
+        if len(matches):
+            slot = int(matches[0])
+        elif self._size < self.capacity:
             slot = self._size
             self._size += 1
         else:
-            distance = (self._inputs - inputs).square().sum(1) + (self._targets - targets).square().sum(1)
-            slot = int(distance.argmin())
+            scale = stored.std(0, unbiased=False)
+            scale = torch.where(scale > 0, scale, 1.0)
+            slot = int(((stored - inputs) / scale).square().sum(1).argmin())
         self._inputs[slot] = inputs
         self._targets[slot] = targets
 

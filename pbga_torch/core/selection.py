@@ -2,20 +2,52 @@
 
 With n outputs there are n selection processes; process k ranks individuals by their
 error on output k. An individual that expresses m >= 1 outputs takes part in each of its
-m processes with weight 1/m; one that expresses none takes part in all n with weight 1/n,
-ranked as the worst expresser of each output (it models nothing, so it is never better
-than anyone, and it ties with everyone when the fitness is flat). Every individual thus
-has total weight 1, and process k yields a share of the offspring equal to its total
-weight W_k over P.
+m processes with weight 1/m; one that expresses none (a *null* individual) takes part in
+all n with weight 1/n, ranked as the worst expresser of each output (it models nothing,
+so it is never better than anyone, and it ties with everyone when the fitness is flat).
+Every individual thus has total weight 1; W_k is the total weight of process k, and
+sum_k W_k = P.
 
-Why this is neutral: when all errors tie, a tournament returns one of its candidates
-uniformly, and candidates of process k are drawn with probability weight/W_k. The
-expected number of draws of individual i is then, over its processes,
-sum_k (P W_k / P) * w_ik / W_k = sum_k w_ik = 1 for every i, whatever its output pattern
-or its size.
+A generation of P individuals is E elites and P - E offspring of two parents each. Count
+*shares* of the next generation: an offspring gives half a share to each parent (every
+operator is symmetric between the parents), an elite copy a whole share to itself, so
+there are 2P half-shares in all. Process k owns 2 W_k of them:
+
+- **Elites.** The elite of output k is its best expresser, ties broken by lot in
+  proportion to the weight. It is charged to process k: 2 half-shares. An individual that
+  is the elite of c outputs is kept once and charged 2 / c to each (:func:`select_elites`).
+- **Parents.** Process k makes q_k = 2 W_k - 2 a_k parent draws (a_k its elite charge, in
+  [0, 1]); the q_k are rounded to integers by systematic sampling, so each count is its
+  q_k in expectation and within one of it (stratified counts, no multinomial noise), and
+  the draws are shuffled into pairs, so the two parents of an offspring come from
+  processes chosen independently (panmictic mating). Each draw is a tournament among
+  ``tournament_size`` candidates of process k drawn in proportion to their *candidate
+  weight*: w_ik, scaled by (1 - a_k / V_k) for the expressers of output k, where V_k is
+  their total weight (:func:`charged_draws`).
+
+Why the whole generation is neutral. Under a flat fitness every tournament returns one
+of its candidates uniformly, so a draw of process k lands on individual i with
+probability v_ik / sum_j v_jk (v the candidate weight), and the elite of k is an
+expresser i with probability w_ik / V_k. Write W'_k = W_k - a_k for the total candidate
+weight. For an expresser of output k, process k gives it on average
+
+    q_k w_ik (1 - a_k / V_k) / W'_k + 2 a_k w_ik / V_k = 2 w_ik (1 - a_k / V_k) + 2 a_k w_ik / V_k = 2 w_ik
+
+half-shares, and a null individual gets q_k w_ik / W'_k = 2 w_ik: the same 2 w_ik. Summed
+over its processes, every individual expects sum_k 2 w_ik = 2 half-shares, one whole
+individual in the next generation, whatever its output pattern or its size; variation is
+symmetric between on and off, so the expected promoter frequencies do not move. (The
+elite takes a whole share from expressers only, which the candidate weights hand back to
+the null individuals; without that, elitism alone lifted the output promoters from 0.5
+to 0.58 at P = 100.) Two approximations, both of the order of a duplicate elite: a share
+shifts when one individual is the elite of several outputs, and q_k and the candidate
+weights are clamped at 0 in the degenerate case W_k < a_k (a process of total weight
+below one). ``tests/core/test_selection.py`` measures the neutrality at the defaults.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import torch
 
@@ -37,7 +69,8 @@ def participation_weights(output_patterns: torch.Tensor) -> torch.Tensor:
 
 def ranking_errors(errors: torch.Tensor, output_patterns: torch.Tensor) -> torch.Tensor:
     """Errors that the processes rank by: an individual that expresses no output gets,
-    on each output, the worst finite error among that output's expressers.
+    on each output, the worst error among that output's expressers (+inf included, so
+    it never outranks an expresser whose error a fitness function made infinite).
 
     Args:
         errors: ``[P, n_outputs]``, +inf where not expressed.
@@ -46,69 +79,120 @@ def ranking_errors(errors: torch.Tensor, output_patterns: torch.Tensor) -> torch
     Returns:
         ``[P, n_outputs]``.
     """
-    finite = torch.isfinite(errors) & output_patterns
-    worst = torch.where(finite, errors, -float("inf")).max(0).values
-    worst = torch.where(finite.any(0), worst, float("inf"))
+    worst = torch.where(output_patterns, errors, -float("inf")).max(0).values
+    worst = torch.where(output_patterns.any(0), worst, float("inf"))
     null = ~output_patterns.any(1, keepdim=True)
     return torch.where(null, worst, errors)
 
 
+@dataclass(frozen=True)
+class Elites:
+    """The individuals kept unchanged, and what they cost each process.
+
+    Attributes:
+        indices: ``[E]`` long, distinct individuals, increasing.
+        charge: ``[n_outputs]`` float64, a_k: the elite copies charged to process k
+            (1 for an output whose elite is the elite of no other output, 1/c for each of
+            the c outputs of an individual that is the elite of c; 0 where nobody
+            expresses the output or elitism is off).
+    """
+
+    indices: torch.Tensor
+    charge: torch.Tensor
+
+    @classmethod
+    def none(cls, n_outputs: int, device: torch.device) -> Elites:
+        return cls(
+            torch.empty(0, dtype=torch.long, device=device), torch.zeros(n_outputs, dtype=torch.float64, device=device)
+        )
+
+
 def select_elites(
     errors: torch.Tensor, output_patterns: torch.Tensor, weights: torch.Tensor, generator: torch.Generator
-) -> torch.Tensor:
-    """The best expresser of every output that someone expresses.
+) -> Elites:
+    """The best expresser of every output that someone expresses, each kept once.
 
     Ties are broken at random in proportion to the participation weight, as a tournament
-    among the tied would, so elitism does not favour individuals with more outputs.
+    among the tied would.
 
     Args:
         errors: ``[P, n_outputs]``, +inf where not expressed.
         output_patterns: ``[P, n_outputs]`` bool.
         weights: ``[P, n_outputs]`` from :func:`participation_weights`.
-
-    Returns:
-        ``[E]`` long, one index per output with at least one expresser (E <= n_outputs;
-        an individual best on two outputs appears twice).
     """
     present = output_patterns.any(0)
     best = errors.masked_fill(~output_patterns, float("inf")).min(0, keepdim=True).values
     tied = output_patterns & (errors <= best)
     odds = (weights * tied).T[present]
-    return torch.multinomial(odds, 1, generator=generator).squeeze(1)
+    picks = torch.multinomial(odds, 1, generator=generator).squeeze(1)
+    indices, inverse, counts = torch.unique(picks, return_inverse=True, return_counts=True)
+    charge = torch.zeros(output_patterns.shape[1], dtype=torch.float64, device=errors.device)
+    charge[present] = 1.0 / counts[inverse].to(torch.float64)
+    return Elites(indices, charge)
+
+
+def charged_draws(
+    weights: torch.Tensor, output_patterns: torch.Tensor, charge: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """The candidate weights and the parent draws of every process, once the elites
+    are charged (see the module docstring).
+
+    Args:
+        weights: ``[P, n_outputs]`` from :func:`participation_weights`.
+        output_patterns: ``[P, n_outputs]`` bool.
+        charge: ``[n_outputs]`` from :class:`Elites`.
+
+    Returns:
+        candidate weights ``[P, n_outputs]`` and draws q ``[n_outputs]`` (real numbers
+        summing to 2 (P - sum(charge)) outside degenerate cases), both float64.
+    """
+    expresser_weight = (weights * output_patterns).sum(0)
+    scale = (1.0 - charge / expresser_weight.clamp(min=torch.finfo(torch.float64).tiny)).clamp(min=0.0)
+    candidate = torch.where(output_patterns, weights * scale, weights)
+    draws = (2.0 * weights.sum(0) - 2.0 * charge).clamp(min=0.0)
+    return candidate, torch.where(candidate.sum(0) > 0, draws, 0.0)
 
 
 def select_parents(
     errors: torch.Tensor,
-    weights: torch.Tensor,
+    candidate_weights: torch.Tensor,
+    draws: torch.Tensor,
     n_offspring: int,
     tournament_size: int,
     generator: torch.Generator,
 ) -> torch.Tensor:
     """Two parents for each offspring, by weighted tournaments within processes.
 
-    Each parent is chosen by a process drawn with probability W_k / sum(W) (W_k the total
-    weight of process k), as the winner of a tournament among ``tournament_size``
-    participants of that process drawn in proportion to their weight; the winner has the
-    lowest error on the process's output, the first drawn among equals (a uniform choice,
-    since draws are exchangeable). The two parents of an offspring choose their processes
-    independently, so mating is panmictic: the selected of all processes form one mating
-    pool, as in VEGA. (Pairing parents within a process would make mates share that
-    output and skew the output patterns of the offspring.)
+    Process k makes ``round(draws_k)`` of the ``2 n_offspring`` draws, rounded by
+    systematic sampling (``draws`` are rescaled to sum to ``2 n_offspring`` first); the
+    draws are shuffled into pairs. Each draw is the winner of a tournament among
+    ``tournament_size`` participants of its process drawn in proportion to their
+    candidate weight; the winner has the lowest error on the process's output, the
+    first drawn among equals (a uniform choice, since draws are exchangeable).
 
     Args:
         errors: ``[P, n_outputs]`` from :func:`ranking_errors`.
-        weights: ``[P, n_outputs]`` from :func:`participation_weights`.
+        candidate_weights: ``[P, n_outputs]`` and draws ``[n_outputs]`` from
+            :func:`charged_draws`.
 
     Returns:
         parents ``[n_offspring, 2]`` long.
     """
-    size = weights.shape[0]
-    device = weights.device
-    process = torch.multinomial(weights.sum(0), 2 * n_offspring, replacement=True, generator=generator)
-    process = process.reshape(n_offspring, 2)
+    size = candidate_weights.shape[0]
+    device = candidate_weights.device
+    total = 2 * n_offspring
+    if total == 0:
+        return torch.empty(0, 2, dtype=torch.long, device=device)
+    cumulative_draws = (draws * (total / draws.sum())).cumsum(0)
+    cumulative_draws[-1] = total
+    offset = 1.0 - torch.rand(1, generator=generator, device=device, dtype=torch.float64)
+    points = torch.ceil(cumulative_draws - offset).clamp(min=0).long()
+    counts = torch.diff(points, prepend=points.new_zeros(1))
+    labels = torch.repeat_interleave(torch.arange(len(counts), device=device), counts)
+    process = labels[torch.randperm(total, generator=generator, device=device)].reshape(n_offspring, 2)
     # Weighted draws for all processes at once: inverse CDF over the process-major
     # concatenation of the weight columns, in float64 so that 1/m weights stay exact enough.
-    cumulative = weights.T.reshape(-1).cumsum(0)
+    cumulative = candidate_weights.T.reshape(-1).cumsum(0)
     block_end = cumulative[(process + 1) * size - 1, None]
     block_start = torch.where(process > 0, cumulative[(process * size - 1).clamp(min=0)], 0.0)[..., None]
     uniform = 1.0 - torch.rand(n_offspring, 2, tournament_size, generator=generator, device=device, dtype=torch.float64)

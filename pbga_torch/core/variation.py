@@ -18,13 +18,15 @@ def reproduce(
 ) -> Population:
     """One offspring per pair of parents.
 
-    Crossover is uniform over units: with probability ``crossover_rate`` an offspring
-    takes each unit's weights, bias and gain from either parent with even odds (else all
-    from the first parent); its promoters are crossed the same way, independently, with
-    ``promoter_crossover_rate``. Then each real gene gets N(0, mutation_scale) noise with
-    probability ``mutation_rate``, and each promoter flips with probability
-    ``promoter_mutation_rate``. Every operator is symmetric between on and off and between
-    parents, so none changes the expected size of the networks.
+    Crossover is uniform over units and keeps each unit whole: with probability
+    ``crossover_rate`` an offspring takes each unit (its promoter, inbound weights, bias
+    and gain) from either parent with even odds, else every unit from the first parent.
+    With probability ``promoter_crossover_rate`` (0 by default) its promoters are then
+    crossed again on their own, each from either parent, which can switch on the other
+    parent's intron. Then each real gene gets N(0, mutation_scale) noise with probability
+    ``mutation_rate``, and each promoter flips with probability ``promoter_mutation_rate``.
+    Every operator is symmetric between on and off and between parents, so none changes
+    the expected size of the networks.
 
     Args:
         population: the P parents' generation.
@@ -35,48 +37,41 @@ def reproduce(
     """
     layout = population.arch.layout
     first, second = parents[:, 0], parents[:, 1]
-    genes = crossover(
-        population.genes, first, second, config.crossover_rate, layout.gene_unit.to(population.device), generator
-    )
-    promoters = crossover(population.promoters, first, second, config.promoter_crossover_rate, None, generator)
-    mutated = bernoulli_positions(genes.numel(), config.mutation_rate, generator, genes.device)
+    device = population.device
+    genes, promoters = population.genes[first], population.promoters[first]
+    crossed, from_second = crossover_mask(len(first), layout.n_units, config.crossover_rate, generator, device)
+    if len(crossed):
+        donors = second[crossed]
+        genes[crossed] = torch.where(
+            from_second[:, layout.gene_unit.to(device)], population.genes[donors], genes[crossed]
+        )
+        promoters[crossed] = torch.where(from_second, population.promoters[donors], promoters[crossed])
+    crossed, from_second = crossover_mask(len(first), layout.n_units, config.promoter_crossover_rate, generator, device)
+    if len(crossed):
+        promoters[crossed] = torch.where(from_second, population.promoters[second[crossed]], promoters[crossed])
+    mutated = bernoulli_positions(genes.numel(), config.mutation_rate, generator, device)
     flat = genes.view(-1)
-    noise = torch.randn(len(mutated), generator=generator, device=genes.device, dtype=genes.dtype)
+    noise = torch.randn(len(mutated), generator=generator, device=device, dtype=genes.dtype)
     flat[mutated] += noise * config.mutation_scale
-    flipped = bernoulli_positions(promoters.numel(), config.promoter_mutation_rate, generator, genes.device)
+    flipped = bernoulli_positions(promoters.numel(), config.promoter_mutation_rate, generator, device)
     flat = promoters.view(-1)
     flat[flipped] = ~flat[flipped]
     return Population(population.arch, promoters, genes)
 
 
-def crossover(
-    genes: torch.Tensor,
-    first: torch.Tensor,
-    second: torch.Tensor,
-    rate: float,
-    gene_unit: torch.Tensor | None,
-    generator: torch.Generator,
-) -> torch.Tensor:
-    """Copies of ``genes[first]`` in which, for a share ``rate`` of the offspring, each
-    unit comes from ``genes[second]`` with even odds.
-
-    Args:
-        genes: ``[P, G]``, one column per gene (promoters: one per unit).
-        first, second: ``[K]`` parent indices.
-        gene_unit: ``[G]`` the unit of each gene, or None when each gene is a unit.
+def crossover_mask(
+    n_offspring: int, n_units: int, rate: float, generator: torch.Generator, device: torch.device
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Which offspring are crossed (each with probability ``rate``), and for those which
+    units come from the second parent (each with even odds).
 
     Returns:
-        ``[K, G]``.
+        crossed ``[C]`` long offspring indices and from_second ``[C, n_units]`` bool.
     """
-    child = genes[first]
-    n_units = genes.shape[1] if gene_unit is None else int(gene_unit[-1]) + 1
-    crossed = (torch.rand(len(first), generator=generator, device=genes.device) < rate).nonzero().squeeze(1)
-    if len(crossed):
-        from_second = torch.rand(len(crossed), n_units, generator=generator, device=genes.device) < 0.5
-        if gene_unit is not None:
-            from_second = from_second[:, gene_unit]
-        child[crossed] = torch.where(from_second, genes[second[crossed]], child[crossed])
-    return child
+    if rate == 0.0:
+        return torch.empty(0, dtype=torch.long, device=device), torch.empty(0, n_units, dtype=torch.bool, device=device)
+    crossed = (torch.rand(n_offspring, generator=generator, device=device) < rate).nonzero().squeeze(1)
+    return crossed, torch.rand(len(crossed), n_units, generator=generator, device=device) < 0.5
 
 
 def bernoulli_positions(n: int, p: float, generator: torch.Generator, device: torch.device) -> torch.Tensor:

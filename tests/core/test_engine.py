@@ -70,6 +70,80 @@ def test_load_state_dict_refuses_another_architecture():
         engine.load_state_dict(other.state_dict())
 
 
+def test_load_state_dict_refuses_other_settings_unless_told_and_names_the_field():
+    memory = filled_memory(20)
+    saved = pb.PBGA(ARCH, pb.PBGAConfig(population=10, mutation_rate=0.3), seed=1)
+    saved.step(memory)
+    state = saved.state_dict()
+    engine = pb.PBGA(ARCH, pb.PBGAConfig(population=10), seed=2)
+    with pytest.raises(
+        ValueError, match=r"PBGAConfig.mutation_rate=0.3, this one 0.1 \(load_state_dict\(state, strict=False\)"
+    ):
+        engine.load_state_dict(state)
+    with pytest.raises(ValueError, match=r"PBGAConfig.dtype='float32', this one 'float64'"):
+        pb.PBGA(ARCH, pb.PBGAConfig(population=10, mutation_rate=0.3, dtype="float64")).load_state_dict(state)
+    engine.load_state_dict(state, strict=False)
+    assert torch.equal(engine.population.genes, saved.population.genes) and engine.config.mutation_rate == 0.1
+
+
+def test_a_state_without_a_memory_leaves_none_attached():
+    engine = pb.PBGA(ARCH, pb.PBGAConfig(population=10), seed=1)
+    engine.step(filled_memory(20))
+    fresh = pb.PBGA(ARCH, pb.PBGAConfig(population=10), seed=1)
+    engine.load_state_dict(fresh.state_dict())
+    assert engine.memory is None and engine.errors is None
+
+
+def test_a_population_no_larger_than_the_outputs_is_refused_with_elitism():
+    with pytest.raises(ValueError, match=r"PBGAConfig.population \(2\) must exceed the 2 outputs"):
+        pb.PBGA(ARCH, pb.PBGAConfig(population=2))
+    engine = pb.PBGA(ARCH, pb.PBGAConfig(population=3), seed=0)  # one offspring beside two elites
+    memory = filled_memory(10)
+    for _ in range(3):
+        engine.step(memory)
+    pb.PBGA(ARCH, pb.PBGAConfig(population=2, elitism=False), seed=0).step(memory)
+
+
+def test_nan_errors_from_the_memory_are_a_clear_error_that_changes_nothing(monkeypatch):
+    """NaN errors on the memory path (inputs whose weighted sums overflow to inf - inf, on
+    a machine whose matmul does not saturate them first) stop the step, as NaN errors
+    from a fitness function do. The evaluation is made to return one here."""
+    from pbga_torch.core import engine as engine_module
+
+    real = engine_module.memory_errors
+
+    def with_a_nan(*args, **kwargs):
+        errors = real(*args, **kwargs)
+        errors[3, 1] = float("nan")
+        return errors
+
+    memory = filled_memory(10)
+    engine = pb.PBGA(ARCH, pb.PBGAConfig(population=20), seed=0)
+    engine.step(memory)
+    before = engine_state(engine)
+    monkeypatch.setattr(engine_module, "memory_errors", with_a_nan)
+    with pytest.raises(ValueError, match=r"the memory gave NaN errors for individuals \[3\]"):
+        engine.step(memory)
+    after = engine_state(engine)
+    assert all(torch.equal(after[k], before[k]) for k in ("promoters", "genes", "errors", "generator"))
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
+def test_a_memory_on_another_device_is_moved_to_the_engines():
+    memory = filled_memory(20)  # on the CPU
+    engine = pb.PBGA(ARCH, pb.PBGAConfig(population=20), seed=0, device="cuda")
+    engine.step(memory)
+    assert engine.errors.device.type == "cuda" and torch.isfinite(engine.errors).any()
+
+
+def test_a_memory_in_another_dtype_is_cast_not_refused():
+    memory = pb.ShortTermMemory(10, 3, 2, dtype=torch.float64)
+    memory.add(*stream(10))
+    engine = pb.PBGA(ARCH, pb.PBGAConfig(population=20), seed=0)
+    engine.step(memory)
+    assert engine.errors.dtype == torch.float32 and torch.isfinite(engine.errors).any()
+
+
 def test_errors_belong_to_the_population_after_a_step():
     memory = filled_memory(50)
     engine = pb.PBGA(ARCH, pb.PBGAConfig(population=80), seed=0)
@@ -86,7 +160,7 @@ def test_elites_survive_unchanged_and_are_re_evaluated_on_the_memory_as_it_is_no
     engine = pb.PBGA(ARCH, pb.PBGAConfig(population=80), seed=1)
     engine.step(memory)
     patterns = engine.population.output_patterns()
-    best = engine.errors.argmin(0)
+    best = torch.unique(engine.errors.argmin(0))  # one copy of each distinct elite, in index order
     best_genes = engine.population.genes[best].clone()
     best_promoters = engine.population.promoters[best].clone()
     memory.add(x[30:], y[30:])  # the fitness changes
@@ -222,6 +296,6 @@ def test_decomposition_on_outputs_of_disjoint_inputs_reaches_a_low_error():
     with torch.no_grad():
         error = (model(x) - y).square().mean(0)
     assert (error < threshold).all(), (error, threshold)
-    assert sorted(k for m in model.networks for k in m.outputs) == [0, 1]
-    assert len(model.describe()) == len(model.networks)
-    assert all(line.startswith("4-") for line in model.describe())
+    # Disjoint inputs: one module per output (seeds 0-2 all split so, e.g. 4-5-4-1, 4-4-5-1).
+    assert [list(m.outputs) for m in model.networks] == [[0], [1]], model.describe()
+    assert all(line.startswith("4-") and line.split(" ->")[0].endswith("-1") for line in model.describe())

@@ -80,7 +80,7 @@ def test_memory_errors_are_mse_with_inf_for_unexpressed_outputs():
 
 def test_chunked_evaluation_equals_unchunked():
     arch = pb.Architecture(n_inputs=6, hidden=(8, 8), n_outputs=4)
-    population = random_population(arch, 301, seed=9)
+    population = random_population(arch, 300, seed=9)  # 42 chunks of 7 and a ragged last one of 6
     inputs = torch.rand(50, 6, generator=torch.Generator().manual_seed(10))
     targets = torch.rand(50, 4, generator=torch.Generator().manual_seed(11))
     whole = memory_errors(population, inputs, targets, budget_bytes=2**30)

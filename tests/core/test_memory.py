@@ -49,6 +49,31 @@ def test_a_batch_larger_than_the_capacity_keeps_its_last_pairs():
     assert {tuple(r) for r in memory.inputs.tolist()} == {tuple(r) for r in x[5:].tolist()}
 
 
+def test_diverse_replaces_the_pair_of_the_same_situation_even_with_room_left():
+    """After (0, 0), (0.3, 1), (0.9, 0.5), the world changes at input 0: (0, 1)."""
+    memory = pb.ShortTermMemory(capacity=3, n_inputs=1, n_outputs=1, policy="diverse")
+    memory.add(torch.tensor([[0.0], [0.3], [0.9]]), torch.tensor([[0.0], [1.0], [0.5]]))
+    memory.add(torch.tensor([0.0]), torch.tensor([1.0]))
+    assert sorted(zip(memory.inputs.squeeze(1).tolist(), memory.targets.squeeze(1).tolist())) == [
+        (0.0, 1.0),
+        (pytest.approx(0.3), 1.0),
+        (pytest.approx(0.9), 0.5),
+    ]
+    small = pb.ShortTermMemory(capacity=5, n_inputs=1, n_outputs=1, policy="diverse")
+    small.add(torch.tensor([[0.0], [0.3]]), torch.tensor([[0.0], [1.0]]))
+    small.add(torch.tensor([0.0]), torch.tensor([1.0]))
+    assert len(small) == 2 and small.targets.squeeze(1).tolist() == [1.0, 1.0]
+
+
+def test_diverse_measures_similarity_in_input_space_scaled_per_input():
+    # Input 1 spans 100 times the range of input 0: unscaled, it would decide alone.
+    memory = pb.ShortTermMemory(capacity=3, n_inputs=2, n_outputs=1, policy="diverse")
+    memory.add(torch.tensor([[0.0, 0.0], [1.0, 0.0], [0.5, 100.0]]), torch.zeros(3, 1))
+    memory.add(torch.tensor([0.9, 40.0]), torch.tensor([5.0]))  # near (1, 0) in scaled units, not (0.5, 100)
+    assert sorted(memory.inputs[:, 0].tolist()) == pytest.approx([0.0, 0.5, 0.9])
+    assert 100.0 in memory.inputs[:, 1].tolist()
+
+
 def test_diverse_replaces_the_most_similar_stored_pair():
     memory = pb.ShortTermMemory(capacity=3, n_inputs=1, n_outputs=1, policy="diverse")
     memory.add(torch.tensor([[0.0], [0.5], [1.0]]), torch.tensor([[0.0], [0.5], [1.0]]))
@@ -68,11 +93,20 @@ def test_diverse_replaces_the_most_similar_stored_pair():
         (torch.zeros(2, 3), torch.zeros(2, 5), r"targets must have shape \[2\] or \[B, 2\], got \[2, 5\]"),
         (torch.zeros(1, 2, 3), torch.zeros(2), r"inputs must have shape .* got \[1, 2, 3\]"),
         (torch.zeros(3, 3), torch.zeros(2, 2), "same number of pairs, got 3 inputs and 2 targets"),
-        (torch.tensor([[0.0, float("nan"), 0.0]]), torch.zeros(1, 2), r"inputs holds non-finite .* \[\[0, 1\]\]"),
+        (
+            torch.tensor([[0.0, float("nan"), 0.0]]),
+            torch.zeros(1, 2),
+            r"inputs holds values that are not finite .* \[\[0, 1\]\]",
+        ),
         (
             torch.zeros(2, 3),
             torch.tensor([[0.0, 0.0], [float("inf"), 0.0]]),
-            r"targets holds non-finite .* \[\[1, 0\]\]",
+            r"targets holds values that are not finite .* \[\[1, 0\]\]",
+        ),
+        (
+            torch.tensor([[0.0, 1e39, 0.0]], dtype=torch.float64),
+            torch.zeros(1, 2),
+            r"inputs holds values that are not finite as torch.float32 .* \[\[0, 1\]\]",
         ),
     ],
 )
@@ -101,8 +135,9 @@ def test_invalid_settings_are_refused(kwargs, message):
         pb.ShortTermMemory(**settings)
 
 
-def test_state_dict_round_trip():
-    memory = pb.ShortTermMemory(capacity=4, n_inputs=3, n_outputs=2)
+@pytest.mark.parametrize("policy", ["fifo", "diverse"])
+def test_state_dict_round_trip(policy):
+    memory = pb.ShortTermMemory(capacity=4, n_inputs=3, n_outputs=2, policy=policy)
     memory.add(*pairs(6))
     restored = pb.ShortTermMemory.from_state_dict(memory.state_dict())
     assert_same(restored.state_dict(), memory.state_dict())

@@ -4,82 +4,81 @@ import pytest
 import torch
 
 import pbga_torch as pb
+from benchmarks import neutrality
 from pbga_torch.core import selection
 from tests.populations import random_population
 
-# Neutrality under a flat fitness. Setting: P individuals, promoter flip rate MU, 300
-# generations; statistics are time averages over generations FROM..300, then over SEEDS.
-P, MU, GENERATIONS, FROM, SEEDS, Z = 400, 0.05, 300, 100, 8, 4.0
 ARCH = pb.Architecture(n_inputs=4, hidden=(6, 6), n_outputs=3)
 
+#: Neutrality at the default settings (benchmarks/neutrality.py runs the same measurement
+#: for the README): per setting, SEEDS[P] runs of GENERATIONS generations under a flat
+#: fitness, each reduced to its time average after BURN_IN; the test compares the mean
+#: over seeds with its neutral value, in units of the standard error over seeds.
+GENERATIONS, BURN_IN = 500, 100
+SEEDS = {100: 128, 400: 64}
+#: 4 settings x 10 statistics (hidden and output fractions, 8 pattern shares): z = 3.66
+#: is a two-sided Bonferroni bound that keeps the false-alarm rate of the whole test
+#: below 1% for a neutral engine.
+Z = 3.66
 
-def tolerance(p: float) -> float:
-    """Z standard errors of the seed-mean of a time-averaged frequency with expectation p.
 
-    Under neutral drift a promoter frequency behaves like a Wright-Fisher locus with N = P
-    and symmetric mutation MU: stationary Beta(2N MU, 2N MU), variance p(1-p)/(1 + 4 N MU).
-    Successive generations are correlated with lambda = (1 - 2 MU)(1 - 1/N), so a time
-    average over T generations has variance v (1 + lambda) / (1 - lambda) / T. Loci are
-    treated as fully linked (no averaging gain over units) and an output pattern as one
-    locus of frequency p: both overstate the variance, so the test errs towards passing a
-    neutral algorithm, yet a biased one misses by far more (see the broken variant).
+def assert_neutral(runs: list[neutrality.Drift], label: str) -> dict[str, float]:
+    """Each statistic's mean over seeds within Z standard errors of neutral.
+
+    Returns:
+        the standard error of each statistic (hidden and output fractions, pattern shares).
     """
-    variance = p * (1 - p) / (1 + 4 * P * MU)
-    lam = (1 - 2 * MU) * (1 - 1 / P)
-    time_average = variance * (1 + lam) / (1 - lam) / (GENERATIONS - FROM)
-    return Z * math.sqrt(time_average / SEEDS)
+    mean, error = neutrality.mean_and_error(runs)
+    checks = {"hidden": (mean.hidden, error.hidden, 0.5), "output": (mean.output, error.output, 0.5)}
+    for code, (share, share_error) in enumerate(zip(mean.shares, error.shares)):
+        checks[f"pattern {pb.pattern_name(code, ARCH.n_outputs)}"] = (share, share_error, 1 / 2**ARCH.n_outputs)
+    for name, (value, standard_error, neutral) in checks.items():
+        assert abs(value - neutral) < Z * standard_error, (
+            f"{label}: {name} drifted to {value:.4f} (neutral {neutral:.4f}, standard error {standard_error:.4f})"
+        )
+    return {name: standard_error for name, (_, standard_error, _) in checks.items()}
 
 
-def flat_fitness(phenotype: pb.Phenotype, patterns: torch.Tensor) -> torch.Tensor:
-    return torch.zeros(len(phenotype), ARCH.n_outputs)
-
-
-def neutral_drift_statistics() -> tuple[float, float, torch.Tensor]:
-    """Mean hidden and output expressed fractions, and each output pattern's share."""
-    config = pb.PBGAConfig(population=P, promoter_mutation_rate=MU, promoter_crossover_rate=0.2)
-    hidden, output, shares = [], [], []
-    n_hidden = ARCH.layout.n_hidden_units
-    for seed in range(SEEDS):
-        engine = pb.PBGA(ARCH, config, seed=seed)
-        for generation in range(GENERATIONS):
-            engine.step(flat_fitness)
-            if generation >= FROM:
-                promoters = engine.population.promoters.float()
-                hidden.append(promoters[:, :n_hidden].mean())
-                output.append(promoters[:, n_hidden:].mean())
-                codes = engine.population.pattern_codes()
-                shares.append(torch.bincount(codes, minlength=2**ARCH.n_outputs) / P)
-    return float(torch.stack(hidden).mean()), float(torch.stack(output).mean()), torch.stack(shares).mean(0)
-
-
-def assert_neutral(hidden: float, output: float, shares: torch.Tensor) -> None:
-    assert abs(hidden - 0.5) < tolerance(0.5), f"hidden expressed fraction drifted to {hidden:.4f}"
-    assert abs(output - 0.5) < tolerance(0.5), f"output expressed fraction drifted to {output:.4f}"
-    expected = 1 / 2**ARCH.n_outputs
-    for code, share in enumerate(shares.tolist()):
-        name = pb.core.genome.pattern_name(code, ARCH.n_outputs)
-        assert abs(share - expected) < tolerance(expected), f"pattern {name} share drifted to {share:.4f}"
+def power(bias: float, standard_error: float) -> float:
+    """Probability that a statistic biased by ``bias`` leaves the Z band (normal approximation)."""
+    return 0.5 * (1 + math.erf((bias / standard_error - Z) / math.sqrt(2)))
 
 
 @pytest.mark.slow
-def test_flat_fitness_keeps_sizes_and_output_patterns_neutral():
-    assert_neutral(*neutral_drift_statistics())
+@pytest.mark.parametrize(("population", "elitism"), [(100, True), (100, False), (400, True), (400, False)])
+def test_the_defaults_keep_sizes_and_output_patterns_neutral_under_a_flat_fitness(population, elitism):
+    """Power, checked on the measured standard errors: a bias of 0.03 in the expressed
+    output fraction, the hidden fraction or any pattern share fails this test with
+    probability 0.9 or more (the output fraction has the largest standard error, about
+    0.0053 at both sizes: power about 0.97), a bias of 0.05 with probability above 0.999."""
+    runs = neutrality.drift_runs(population, elitism, SEEDS[population], GENERATIONS, BURN_IN, jobs=2)
+    errors = assert_neutral(runs, f"P={population}, elitism={elitism}")
+    weakest = max(errors, key=errors.get)  # the largest standard error, the weakest check
+    assert power(0.03, errors[weakest]) >= 0.9, (weakest, errors[weakest])
 
 
 @pytest.mark.slow
-def test_biased_selection_fails_the_neutrality_test(monkeypatch):
-    """Counting an individual once per expressed output (weight 1 in each of its
-    processes instead of 1/m) favours individuals that model more outputs."""
+def test_the_previous_elitism_fails_the_neutrality_test():
+    """Elite copies on top of the neutral draws, nothing charged to their processes (the
+    engine before this test): the output promoters drift up to about 0.6."""
+    runs = neutrality.drift_runs(100, True, 16, 300, BURN_IN, variant="previous_elitism", jobs=2)
+    with pytest.raises(AssertionError, match="drifted"):
+        assert_neutral(runs, "previous elitism")
+
+
+@pytest.mark.slow
+def test_counting_an_individual_once_per_output_fails_the_neutrality_test(monkeypatch):
+    """Weight 1 in each of its processes instead of 1/m favours individuals that model
+    more outputs."""
 
     def once_per_output(patterns: torch.Tensor) -> torch.Tensor:
         expressed = patterns.to(torch.float64)
         return torch.where(patterns.any(1, keepdim=True), expressed, 1.0 / patterns.shape[1])
 
     monkeypatch.setattr(selection, "participation_weights", once_per_output)
-    statistics = neutral_drift_statistics()
+    runs = neutrality.drift_runs(100, False, 16, 300, BURN_IN)
     with pytest.raises(AssertionError, match="drifted"):
-        assert_neutral(*statistics)
-    assert statistics[1] > 0.5 + 5 * tolerance(0.5)
+        assert_neutral(runs, "once per output")
 
 
 def test_participation_weights_sum_to_one_per_individual():
@@ -95,11 +94,12 @@ def test_each_individual_is_drawn_equally_often_when_errors_tie():
     patterns = population.output_patterns()
     errors = selection.ranking_errors(torch.where(patterns, 0.0, float("inf")), patterns)
     weights = selection.participation_weights(patterns)
+    candidate, quota = selection.charged_draws(weights, patterns, torch.zeros(3, dtype=torch.float64))
     generator = torch.Generator().manual_seed(0)
     draws = torch.zeros(300)
     repeats = 400
     for _ in range(repeats):
-        parents = selection.select_parents(errors, weights, 300, 3, generator)
+        parents = selection.select_parents(errors, candidate, quota, 300, 3, generator)
         draws += torch.bincount(parents.flatten(), minlength=300)
     per_draw = draws / repeats  # expectation 2 for everyone
     codes = population.pattern_codes()
@@ -113,7 +113,8 @@ def test_tournaments_prefer_lower_error_within_the_process():
     patterns = torch.tensor([[1, 0], [1, 0], [0, 1], [0, 1]], dtype=torch.bool)
     errors = torch.tensor([[0.1, float("inf")], [0.9, float("inf")], [float("inf"), 0.2], [float("inf"), 0.8]])
     weights = selection.participation_weights(patterns)
-    parents = selection.select_parents(errors, weights, 4000, 2, torch.Generator().manual_seed(1))
+    candidate, quota = selection.charged_draws(weights, patterns, torch.zeros(2, dtype=torch.float64))
+    parents = selection.select_parents(errors, candidate, quota, 4000, 2, torch.Generator().manual_seed(1))
     counts = torch.bincount(parents.flatten(), minlength=4).float()
     # With tournaments of two, the better of each process wins 3/4 of its draws.
     assert counts[0] / (counts[0] + counts[1]) == pytest.approx(0.75, abs=0.02)
@@ -128,9 +129,48 @@ def test_individuals_that_model_nothing_rank_as_the_worst_expresser():
     torch.testing.assert_close(ranked[:2], errors[:2])
 
 
+def test_a_null_individual_never_outranks_an_expresser_with_an_infinite_error():
+    patterns = torch.tensor([[1], [1], [0]], dtype=torch.bool)
+    errors = torch.tensor([[0.3], [float("inf")], [float("inf")]])  # a fitness gave expresser 1 +inf
+    ranked = selection.ranking_errors(errors, patterns)
+    assert ranked[2, 0] == float("inf") and not ranked[2, 0] < ranked[1, 0]
+
+
 def test_elites_are_the_best_expresser_of_each_output():
     patterns = torch.tensor([[1, 0, 0], [1, 1, 0], [0, 1, 0], [0, 0, 0]], dtype=torch.bool)
     errors = torch.tensor([[0.3, 9, 9], [0.1, 0.4, 9], [9, 0.2, 9], [9, 9, 9]]).masked_fill(~patterns, float("inf"))
     weights = selection.participation_weights(patterns)
     elites = selection.select_elites(errors, patterns, weights, torch.Generator().manual_seed(0))
-    assert elites.tolist() == [1, 2]  # output 2 is expressed by nobody
+    assert elites.indices.tolist() == [1, 2]  # output 2 is expressed by nobody
+    assert elites.charge.tolist() == [1.0, 1.0, 0.0]
+
+
+def test_an_elite_best_on_two_outputs_is_kept_once_and_charged_half_to_each():
+    patterns = torch.tensor([[1, 1], [1, 1], [0, 1]], dtype=torch.bool)
+    errors = torch.tensor([[0.1, 0.2], [0.5, 0.6], [float("inf"), 0.9]])
+    weights = selection.participation_weights(patterns)
+    elites = selection.select_elites(errors, patterns, weights, torch.Generator().manual_seed(0))
+    assert elites.indices.tolist() == [0] and elites.charge.tolist() == [0.5, 0.5]
+
+
+def test_charged_processes_draw_what_the_elites_leave_and_hand_nulls_their_share():
+    patterns = torch.tensor([[1, 0], [1, 0], [0, 1], [0, 0]], dtype=torch.bool)
+    weights = selection.participation_weights(patterns)
+    charge = torch.tensor([1.0, 0.0], dtype=torch.float64)
+    candidate, draws = selection.charged_draws(weights, patterns, charge)
+    # Process 0: W = 2.5 (two expressers, the null's 1/2), less the elite's 2 half-shares.
+    torch.testing.assert_close(draws, torch.tensor([3.0, 3.0], dtype=torch.float64))
+    # Its expressers' weight 2 is scaled by 1 - 1/2; the null keeps its 1/2.
+    torch.testing.assert_close(candidate[:, 0], torch.tensor([0.5, 0.5, 0.0, 0.5], dtype=torch.float64))
+    torch.testing.assert_close(candidate[:, 1], weights[:, 1])
+
+
+def test_stratified_draws_give_each_process_its_quota():
+    patterns = torch.tensor([[1, 0], [0, 1], [0, 1]], dtype=torch.bool)
+    weights = selection.participation_weights(patterns)
+    candidate, draws = selection.charged_draws(weights, patterns, torch.zeros(2, dtype=torch.float64))
+    errors = torch.zeros(3, 2)
+    for seed in range(20):
+        parents = selection.select_parents(errors, candidate, draws, 3, 2, torch.Generator().manual_seed(seed))
+        # 6 draws: exactly 2 from process 0 (individual 0 only), 4 from process 1.
+        assert int((parents == 0).sum()) == 2

@@ -24,27 +24,55 @@ def test_without_variation_an_offspring_is_its_first_parent():
     assert torch.equal(children.promoters, population.promoters[parents[:, 0]])
 
 
-def test_crossover_takes_each_unit_whole_from_one_parent():
-    population, children, parents = offspring(crossover_rate=1.0)
+def unit_sources(population, children, parents) -> tuple[torch.Tensor, torch.Tensor]:
+    """For offspring of distinct parents, which units came whole from the second parent
+    (genes and promoter alike): ``[K, n_units]`` bool each, genes then promoters."""
+    distinct = parents[:, 0] != parents[:, 1]
+    first, second = parents[distinct, 0], parents[distinct, 1]
     unit = ARCH.layout.gene_unit
+    genes_from_second = torch.stack(
+        [
+            (children.genes[distinct][:, unit == u] == population.genes[second][:, unit == u]).all(1)
+            & (children.genes[distinct][:, unit == u] != population.genes[first][:, unit == u]).any(1)
+            for u in range(ARCH.layout.n_units)
+        ],
+        1,
+    )
+    return genes_from_second, distinct
+
+
+def test_crossover_takes_each_unit_whole_promoter_included_from_one_parent():
+    population, children, parents = offspring(crossover_rate=1.0)
     from_first = children.genes == population.genes[parents[:, 0]]
     from_second = children.genes == population.genes[parents[:, 1]]
     assert (from_first | from_second).all()
-    distinct = parents[:, 0] != parents[:, 1]
-    for u in range(ARCH.layout.n_units):
-        genes = unit == u
-        assert (from_first[distinct][:, genes].all(1) | from_second[distinct][:, genes].all(1)).all()
-    share_second = (~from_first[distinct]).float().mean()
-    assert abs(share_second - 0.5) < 0.02
-    assert torch.equal(children.promoters, population.promoters[parents[:, 0]])  # promoters uncrossed
+    genes_from_second, distinct = unit_sources(population, children, parents)
+    # Every unit's genes come whole from one parent, and its promoter from the same one.
+    expected_promoters = torch.where(
+        genes_from_second, population.promoters[parents[distinct, 1]], population.promoters[parents[distinct, 0]]
+    )
+    assert torch.equal(children.promoters[distinct], expected_promoters)
+    n = genes_from_second.numel()
+    assert abs(genes_from_second.float().mean() - 0.5) < 4 * math.sqrt(0.25 / n)
 
 
-def test_promoter_rates_are_separate_from_the_other_genes():
+def test_crossover_rate_is_the_share_of_crossed_offspring():
+    population, children, parents = offspring(n=4000, crossover_rate=0.3)
+    genes_from_second, _ = unit_sources(population, children, parents)
+    crossed = genes_from_second.any(1).float()
+    # A crossed offspring takes at least one of its 27 units from the second parent,
+    # except with probability 2**-27.
+    assert abs(crossed.mean() - 0.3) < 4 * math.sqrt(0.3 * 0.7 / len(crossed))
+
+
+def test_the_optional_promoter_crossover_crosses_promoters_alone():
     population, children, parents = offspring(promoter_crossover_rate=1.0, promoter_mutation_rate=0.0)
     assert torch.equal(children.genes, population.genes[parents[:, 0]])
     first, second = population.promoters[parents[:, 0]], population.promoters[parents[:, 1]]
     assert ((children.promoters == first) | (children.promoters == second)).all()
-    assert (children.promoters != first).any()
+    differ = first != second
+    share = (children.promoters == second)[differ].float().mean()
+    assert abs(share - 0.5) < 4 * math.sqrt(0.25 / int(differ.sum()))
 
 
 def test_mutation_rates_match_their_settings():

@@ -43,6 +43,22 @@ def test_a_module_with_an_empty_hidden_layer_predicts_from_biases_alone():
     assert model.describe() == [f"5-{n_first}-0-3 -> outputs 0, 1, 2"]
 
 
+@pytest.mark.parametrize(("empty", "shape"), [((0,), "5-0-4-4-3"), ((1, 2), "5-6-0-0-3"), ((0, 1, 2), "5-0-0-0-3")])
+def test_modules_with_empty_layers_equal_the_batched_phenotype(empty, shape):
+    """An empty first hidden layer, two consecutive empty layers, or all of them: what the
+    compact module computes is what the masked population computes."""
+    arch = pb.Architecture(n_inputs=5, hidden=(6, 4, 4), n_outputs=3)
+    population = random_population(arch, 3, seed=5)
+    population.promoters[:] = True
+    for layer in empty:
+        population.promoters[:, arch.layout.unit_slices[layer]] = False
+    errors = torch.tensor([[0.1, 0.1, 0.1], [1, 1, 1], [1, 1, 1]])
+    model = pb.WorldModel.assemble(population, errors)
+    inputs = torch.rand(9, 5, generator=torch.Generator().manual_seed(6))
+    torch.testing.assert_close(model(inputs), pb.Phenotype(population)(inputs)[0], rtol=1e-5, atol=1e-6)
+    assert model.describe() == [f"{shape} -> outputs 0, 1, 2"]
+
+
 def test_describe_uses_the_paper_notation():
     population, _errors, model = assembled(seed=5)
     for line, module in zip(model.describe(), model.networks):
