@@ -113,7 +113,16 @@ def measure(size: int, repeats: int) -> dict:
     patterns = engine.population.output_patterns()
     weights = selection.participation_weights(patterns)
     ranked = selection.ranking_errors(engine.errors, patterns)
-    parents = selection.select_parents(ranked, weights, size, config.tournament_size, engine.generator)
+
+    def select() -> torch.Tensor:
+        elites = selection.select_elites(engine.errors, patterns, weights, engine.generator)
+        candidates, draws = selection.charged_draws(weights, patterns, elites.charge)
+        n_offspring = size - len(elites.indices)
+        return selection.select_parents(
+            ranked, candidates, draws, n_offspring, config.tournament_size, engine.generator
+        )
+
+    parents = select()
     dense_w = [torch.randn(size, w, f, generator=generator) for f, w in zip(ARCH.widths[:-1], ARCH.widths[1:])]
     dense_b = [torch.randn(size, w, 1, generator=generator) for w in ARCH.widths[1:]]
     row = {"P": size}
@@ -121,10 +130,7 @@ def measure(size: int, repeats: int) -> dict:
         {
             "generation_ms": lambda: engine.step(memory),
             "evaluation_ms": lambda: memory_errors(engine.population, x, y, config.eval_budget_bytes),
-            "selection_ms": lambda: (
-                selection.select_elites(engine.errors, patterns, weights, engine.generator),
-                selection.select_parents(ranked, weights, size, config.tournament_size, engine.generator),
-            ),
+            "selection_ms": select,
             "variation_ms": lambda: reproduce(engine.population, parents, config, engine.generator),
             "plain_forward_ms": lambda: plain_forward(dense_w, dense_b, x),
         },
