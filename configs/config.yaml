@@ -20,7 +20,10 @@ progress_every: 20
 
 hydra:
   run:
-    dir: outputs/${task.name}/${task.subject}/${now:%Y-%m-%d_%H-%M-%S}
+    # A resumed run (resume=<run folder>) finishes in its own folder.
+    dir: ${pbga_run_dir:${oc.select:resume,null},outputs/${task.name}/${task.subject}/${now:%Y-%m-%d_%H-%M-%S}}
+  # A resumed run keeps the .hydra/ record of the run it continues.
+  output_subdir: ${pbga_output_subdir:${oc.select:resume,null}}
   sweep:
     dir: multirun/${task.name}/${now:%Y-%m-%d_%H-%M-%S}
     subdir: ${hydra.job.num}_${task.subject}_seed${seed}

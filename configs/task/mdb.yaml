@@ -10,3 +10,13 @@ task:
   name: mdb
   # Names the run folder: outputs/mdb/<robot>/<time>.
   subject: ${robot.name}
+
+# Checkpoints of the whole run (brain, robot, history), in <run folder>/checkpoints/.
+checkpoint:
+  # Every this many iterations, at the end, and when the run is stopped (Ctrl-C, SIGTERM).
+  every: 20
+  # The newest checkpoints kept.
+  keep: 2
+# A run folder: continue it from its newest intact checkpoint, with the settings stored
+# there, into the same folder (`pbga resume=outputs/mdb/hermes/<time>`).
+resume: null

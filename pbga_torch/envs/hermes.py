@@ -155,6 +155,12 @@ class HermesEnv(RobotEnv):
         self._gait_time = 0.0
         return self._observe()
 
+    def extra_state(self) -> dict[str, float]:
+        return {"gait_time": self._gait_time}
+
+    def set_extra_state(self, state: dict[str, float]) -> None:
+        self._gait_time = float(state["gait_time"])
+
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
         turn = float(np.clip(np.asarray(action, dtype=np.float64).reshape(-1)[0], -1.0, 1.0))
         times = self._gait_time + self.sim.timestep * np.arange(self.substeps)

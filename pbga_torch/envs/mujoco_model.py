@@ -9,7 +9,7 @@ the robot is the first body below the world, attached by a free joint.
 """
 
 from importlib.resources import files
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import gymnasium as gym
 import mujoco
@@ -127,6 +127,41 @@ class RobotEnv(gym.Env):
         self.sim = RobotModel(model_file)
         self.substeps = max(1, round(self.period / self.sim.timestep))
         self._steps = 0
+
+    def get_state(self) -> dict[str, Any]:
+        """Everything the next steps depend on, to resume an episode exactly: MuJoCo's
+        integration state (time, positions, velocities, actuator and control values,
+        solver warm start), the model's site positions (where the objective was placed),
+        the step count, the environment's random generator and :meth:`extra_state`."""
+        spec = mujoco.mjtState.mjSTATE_INTEGRATION
+        physics = np.empty(mujoco.mj_stateSize(self.sim.model, spec))
+        mujoco.mj_getState(self.sim.model, self.sim.data, physics, spec)
+        return {
+            "physics": physics,
+            "site_pos": self.sim.model.site_pos.copy(),
+            "steps": self._steps,
+            "np_random": self.np_random.bit_generator.state,
+            **self.extra_state(),
+        }
+
+    def set_state(self, state: dict[str, Any]) -> None:
+        """Restore what :meth:`get_state` returned (on an environment built with the same
+        arguments)."""
+        mujoco.mj_setState(self.sim.model, self.sim.data, state["physics"], mujoco.mjtState.mjSTATE_INTEGRATION)
+        self.sim.model.site_pos[:] = state["site_pos"]
+        self._steps = int(state["steps"])
+        self.np_random.bit_generator.state = state["np_random"]
+        self.set_extra_state(state)
+        self.sim.model.opt.disableflags &= ~_SENSORS_OFF
+        mujoco.mj_forward(self.sim.model, self.sim.data)
+        self.sim.model.opt.disableflags |= _SENSORS_OFF
+
+    def extra_state(self) -> dict[str, Any]:
+        """A subclass's own state for :meth:`get_state` (none here)."""
+        return {}
+
+    def set_extra_state(self, state: dict[str, Any]) -> None:
+        """Restore what :meth:`extra_state` returned."""
 
     def start_pose(self, options: dict, clearance: float) -> tuple[float, float, float]:
         """``options["pose"]`` (x, y, yaw) if given, else a random pose at least

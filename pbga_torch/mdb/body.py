@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -133,6 +134,15 @@ class Robot:
         self.observation, _ = env.reset(seed=seed)
         #: simulated seconds per interaction period
         self.period = float(env.unwrapped.period)
+
+    def state_dict(self) -> dict[str, Any]:
+        """The current observation and the environment's state (its ``get_state()``,
+        as :class:`~pbga_torch.envs.mujoco_model.RobotEnv` has), to resume exactly."""
+        return {"observation": self.observation.copy(), "env": self.env.unwrapped.get_state()}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.env.unwrapped.set_state(state["env"])
+        self.observation = np.array(state["observation"])
 
     @property
     def perception(self) -> np.ndarray:

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import torch
@@ -145,6 +146,35 @@ class MDB:
         #: the current strategy; None until the first strategy evolution
         self.strategy: Strategy | None = None
         self.iterations = 0
+
+    def state_dict(self) -> dict[str, Any]:
+        """Everything to resume the brain exactly: the three engines (populations, errors,
+        generators), both memories, the brain's generator, the current strategy and the
+        iteration count."""
+        return {
+            "world_models": self.world_models.state_dict(),
+            "internal_models": self.internal_models.state_dict(),
+            "strategies": self.strategies.state_dict(),
+            "memory": self.memory.state_dict(),
+            "satisfaction_memory": self.satisfaction_memory.state_dict(),
+            "generator": self.generator.get_state(),
+            "strategy": None if self.strategy is None else self.strategy.individual,
+            "iterations": self.iterations,
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore :meth:`state_dict` into a brain built with the same settings; the
+        engines that step on the memories stay attached to the brain's own."""
+        self.memory.load_state_dict(state["memory"])
+        self.satisfaction_memory.load_state_dict(state["satisfaction_memory"])
+        self.world_models.memory, self.internal_models.memory = self.memory, self.satisfaction_memory
+        for name in ("world_models", "internal_models", "strategies"):
+            getattr(self, name).load_state_dict(state[name])
+        self.world_models.memory, self.internal_models.memory = self.memory, self.satisfaction_memory
+        self.generator.set_state(state["generator"])
+        individual = state["strategy"]
+        self.strategy = None if individual is None else Strategy(self.strategies.population, individual)
+        self.iterations = int(state["iterations"])
 
     @property
     def exploration(self) -> float:

@@ -33,13 +33,22 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
+import pbga_torch
 from pbga_torch.core.checks import OneOf
+from pbga_torch.tasks.checkpoints import CheckpointError, load_latest
 from pbga_torch.tasks.settings import ConfigError, check_keys, run_config
 from pbga_torch.tasks.summary import write_summary
 from pbga_torch.tracking.tensorboard import TensorBoardLogger
 
 #: ``task.name`` -> the module of the task.
 TASKS = {"mdb": "pbga_torch.tasks.mdb", "replay": "pbga_torch.tasks.replay"}
+#: What the command line may still set when it resumes a run: nothing that changes results.
+RESUME_OVERRIDES = ("progress", "progress_every", "threads")
+
+# hydra.run.dir and hydra.output_subdir (configs/config.yaml): a resumed run writes into
+# the folder it continues, and leaves that run's .hydra/ record as it was.
+OmegaConf.register_new_resolver("pbga_run_dir", lambda resume, default: default if resume is None else resume)
+OmegaConf.register_new_resolver("pbga_output_subdir", lambda resume: ".hydra" if resume is None else None)
 
 # configs/hydra/launcher/*.yaml carry the plugins' own names on purpose (hydra/launcher=joblib
 # picks the project's settings) and are complete configs, so Hydra's notice that it also
@@ -67,10 +76,11 @@ def task_module(cfg: DictConfig) -> ModuleType:
     return module
 
 
-def open_logger(cfg: DictConfig, output_dir: Path) -> TensorBoardLogger:
-    """The ``logger`` group instantiated to write under ``output_dir/tensorboard``."""
+def open_logger(cfg: DictConfig, output_dir: Path, purge_step: int | None = None) -> TensorBoardLogger:
+    """The ``logger`` group instantiated to write under ``output_dir/tensorboard``
+    (``purge_step``: where a resumed run's curves continue)."""
     try:
-        return instantiate(cfg.logger, log_dir=str(output_dir / "tensorboard"))
+        return instantiate(cfg.logger, log_dir=str(output_dir / "tensorboard"), purge_step=purge_step)
     except Exception as error:  # Hydra wraps every failure to import or call the target.
         message = str(error.__cause__ if error.__cause__ is not None else error)
         raise ConfigError(message if message.startswith("logger.") else f"logger: {message}") from None
@@ -88,20 +98,54 @@ def hyperparameters(cfg: DictConfig) -> dict[str, Any]:
     return values
 
 
+def resumed_config(cfg: DictConfig) -> tuple[DictConfig, dict[str, Any]]:
+    """For ``resume=<run folder>``: the settings stored in its newest intact checkpoint
+    (with the command line's ``progress``, ``progress_every`` and ``threads``, which do not
+    change the results), and that checkpoint.
+
+    Raises:
+        ConfigError: no intact checkpoint there, one from another version of pbga_torch,
+            or another setting given on the command line.
+    """
+    overridden = {o.split("=", 1)[0].lstrip("+~") for o in HydraConfig.get().overrides.task}
+    refused = sorted(overridden - {"resume", *RESUME_OVERRIDES})
+    if refused:
+        raise ConfigError(f"resume continues with the settings stored in the checkpoint; {refused[0]} cannot be set")
+    try:
+        checkpoint = load_latest(Path(cfg.resume))
+    except CheckpointError as error:
+        raise ConfigError(str(error)) from None
+    if checkpoint["version"] != pbga_torch.__version__:
+        raise ConfigError(
+            f"resume: {checkpoint['path']} was written by pbga_torch {checkpoint['version']}, "
+            f"this is {pbga_torch.__version__}"
+        )
+    stored = OmegaConf.create(checkpoint["settings"])
+    for key in RESUME_OVERRIDES:
+        stored[key] = cfg[key]
+    log.info("resuming %s from %s", cfg.resume, Path(checkpoint["path"]).name)
+    return stored, checkpoint
+
+
 @hydra.main(version_base="1.3", config_path="pkg://pbga_torch.configs", config_name="config")
 def main(cfg: DictConfig) -> None:
     output_dir = Path(HydraConfig.get().runtime.output_dir)
     try:
         task = task_module(cfg)
+        checkpoint = None
+        if cfg.get("resume") is not None:
+            cfg, checkpoint = resumed_config(cfg)
         settings = task.settings(cfg)
-        logger = open_logger(cfg, output_dir)
+        purge_step = None if checkpoint is None else checkpoint["brain"]["iterations"] + 1
+        logger = open_logger(cfg, output_dir, purge_step)
     except ConfigError as error:
         # A bad setting is the user's to mend: its message, not a traceback.
         print(f"pbga: error: {error}", file=sys.stderr)
         raise SystemExit(2) from None
     torch.set_num_threads(run_config(cfg).threads)
     with logger:
-        summary = task.run(settings, logger, output_dir)
+        resumed = {} if checkpoint is None else {"checkpoint": checkpoint}
+        summary = task.run(settings, logger, output_dir, **resumed)
         write_summary(output_dir, summary)
         metrics = task.metrics(summary)
         logger.hparams(hyperparameters(cfg), {f"summary/{key}": value for key, value in metrics.items()})

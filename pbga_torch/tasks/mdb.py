@@ -8,8 +8,10 @@ app's ``seed``, ``device``, ``progress`` and ``logger`` are shared with every ta
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping
-from dataclasses import dataclass
+import signal
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -17,14 +19,16 @@ import gymnasium as gym
 import numpy as np
 import torch
 from hydra.utils import get_object, instantiate
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 
-import pbga_torch.envs  # noqa: F401  (registers the robots' gymnasium ids)
-from pbga_torch.core.checks import Each, Text, check_settings, setting
+import pbga_torch
+import pbga_torch.envs
+from pbga_torch.core.checks import Each, Integer, Text, check_settings, setting
 from pbga_torch.core.config import PBGAConfig
 from pbga_torch.core.memory import ShortTermMemory
 from pbga_torch.core.world_model import WorldModel
 from pbga_torch.mdb import MDB, Body, Evaluation, Iteration, MDBConfig, Robot, Trace, evaluate, trace
+from pbga_torch.tasks.checkpoints import save_checkpoint
 from pbga_torch.tasks.settings import ConfigError, RunConfig, checked, run_config
 from pbga_torch.tasks.summary import numbers
 from pbga_torch.tracking import figures
@@ -32,7 +36,7 @@ from pbga_torch.tracking.progress import Progress
 from pbga_torch.tracking.tensorboard import TensorBoardLogger
 
 #: The groups the mdb task reads besides the app's own keys.
-GROUPS = ("robot", "mdb")
+GROUPS = ("robot", "mdb", "checkpoint", "resume")
 #: The brain's three engines, as they are named in TensorBoard.
 ENGINES = ("world_model", "internal_model", "strategy")
 
@@ -122,6 +126,23 @@ class RobotConfig:
 
 
 @dataclass(frozen=True)
+class CheckpointConfig:
+    """When the run saves itself (the ``checkpoint`` node).
+
+    Attributes:
+        every: write a checkpoint after every this many iterations (>= 1), and always at
+            the end of the run and when it is interrupted (Ctrl-C, SIGTERM).
+        keep: the newest checkpoints kept (>= 1).
+    """
+
+    every: int = setting(20, Integer(low=1))
+    keep: int = setting(2, Integer(low=1))
+
+    def __post_init__(self) -> None:
+        check_settings(self)
+
+
+@dataclass(frozen=True)
 class MDBSettings:
     """The checked groups of the mdb task."""
 
@@ -129,6 +150,10 @@ class MDBSettings:
     robot: RobotConfig
     mdb: MDBConfig
     pbga: PBGAConfig
+    checkpoint: CheckpointConfig
+    #: the composed config it was checked from (resolved, without ``resume``): what a
+    #: checkpoint stores, and a resumed run is rebuilt from.
+    source: dict[str, Any]
 
 
 def settings(cfg: DictConfig) -> MDBSettings:
@@ -138,18 +163,36 @@ def settings(cfg: DictConfig) -> MDBSettings:
     robot = checked(RobotConfig, cfg.robot, "robot")
     robot.make_env().close()
     return MDBSettings(
-        run_config(cfg), robot, checked(MDBConfig, cfg.mdb, "mdb"), checked(PBGAConfig, cfg.pbga, "pbga")
+        run_config(cfg),
+        robot,
+        checked(MDBConfig, cfg.mdb, "mdb"),
+        checked(PBGAConfig, cfg.pbga, "pbga"),
+        checked(CheckpointConfig, cfg.checkpoint, "checkpoint"),
+        {key: value for key, value in OmegaConf.to_container(cfg, resolve=True).items() if key != "resume"},
     )
 
 
-def run(settings: MDBSettings, logger: TensorBoardLogger, output_dir: Path) -> dict[str, Any]:
+def run(
+    settings: MDBSettings, logger: TensorBoardLogger, output_dir: Path, checkpoint: dict[str, Any] | None = None
+) -> dict[str, Any]:
     """The mdb task: run the Darwinist loop on the robot, log it to ``logger`` and write
-    its models and figures into ``output_dir``; returns the summary."""
+    its models and figures into ``output_dir``; returns the summary.
+
+    A checkpoint (:mod:`pbga_torch.tasks.checkpoints`) is written every
+    ``checkpoint.every`` iterations, at the end, and when the run is interrupted. Given
+    one (``checkpoint``, from :func:`~pbga_torch.tasks.checkpoints.load_latest`), the run
+    continues from it and ends as the uninterrupted run would have.
+    """
     robot_config, config, seed = settings.robot, settings.mdb, settings.run.seed
     env, evaluation_env = robot_config.make_env(), robot_config.make_env()
     body = robot_config.body(env)
     brain = MDB(body, int(np.prod(env.observation_space.shape)), config, settings.pbga, seed, settings.run.device)
     robot = Robot(env, body, seed)
+    state = RunState()
+    if checkpoint is not None:
+        brain.load_state_dict(checkpoint["brain"])
+        robot.load_state_dict(checkpoint["robot"])
+        state = checkpoint["run"]
     logger.layout(
         ENGINES,
         {
@@ -160,38 +203,135 @@ def run(settings: MDBSettings, logger: TensorBoardLogger, output_dir: Path) -> d
             }
         },
     )
-    history: list[Iteration] = []
-    evaluations: list[Evaluation] = []
-    modules = first_model = None
-    with Progress(
-        config.iterations, f"MDB {robot_config.name}", settings.run.progress, settings.run.progress_every
-    ) as progress:
-        for _ in range(config.iterations):
-            iteration = brain.iterate(robot)
-            history.append(iteration)
-            step = iteration.index
-            _log_iteration(logger, brain, iteration)
-            if first_model is None:
-                first_model = iteration.evolution.model
-            described = iteration.evolution.model.describe()
-            if described != modules:
-                modules = described
-                logger.text("world_model/modules", "\n\n".join(described), step)
-            if step == 1 or step % config.evaluation_every == 0 or step == config.iterations:
-                evaluation = evaluate(
-                    brain, evaluation_env, config.evaluation_episodes, config.evaluation_steps, _evaluation_seed(seed)
-                )
-                evaluations.append(evaluation)
-                logger.log_scalars({"task/satisfaction": evaluation.satisfaction, "task/steps": evaluation.steps}, step)
-                if evaluation.success is not None:
-                    logger.scalar("task/success", evaluation.success, step)
-            progress.update(_status(iteration, evaluations[-1] if evaluations else None))
+
+    def save() -> None:
+        payload = {"brain": brain.state_dict(), "robot": robot.state_dict(), "run": state}
+        save_checkpoint(
+            output_dir, brain.iterations, {**settings_record(settings), **payload}, settings.checkpoint.keep
+        )
+
+    title = f"MDB {robot_config.name}"
+    with Progress(config.iterations, title, settings.run.progress, settings.run.progress_every) as progress:
+        progress.done = brain.iterations
+        try:
+            with interruptions_raise():
+                while brain.iterations < config.iterations:
+                    _iterate(brain, robot, evaluation_env, state, logger, settings)
+                    if brain.iterations % settings.checkpoint.every == 0 and brain.iterations < config.iterations:
+                        save()
+                    progress.update(_status(state.records[-1], state.evaluations[-1] if state.evaluations else None))
+        except KeyboardInterrupt:
+            # The iteration under way is lost; the finished ones are kept for `pbga resume=...`.
+            save()
+            raise
+    save()
     final = trace(
         brain, Robot(evaluation_env, body, _evaluation_seed(seed) + config.evaluation_episodes), config.trace_steps
     )
     model = brain.world_models.world_model()
-    files = _write_results(output_dir, brain, model, robot_config, history, final, logger)
-    return _summary(settings, brain, model, history, evaluations, final, first_model, files)
+    files = _write_results(output_dir, brain, model, robot_config, state.records, final, logger)
+    return _summary(settings, brain, model, state, final, files)
+
+
+@dataclass(frozen=True)
+class IterationRecord:
+    """What the summary and the figures keep of one iteration (plain numbers)."""
+
+    index: int
+    wall_time: float
+    evolution_time: float
+    simulated_time: float
+    satisfaction: float
+    world_model_best_error: list[float]
+    internal_model_best_error: float
+    predicted_satisfaction: float
+    species: dict[str, dict[str, int]]
+
+    @classmethod
+    def of(cls, iteration: Iteration) -> IterationRecord:
+        evolution = iteration.evolution
+        return cls(
+            index=iteration.index,
+            wall_time=iteration.wall_time,
+            evolution_time=iteration.evolution_time,
+            simulated_time=iteration.simulated_time,
+            satisfaction=iteration.satisfaction,
+            world_model_best_error=evolution.world_model.best_error.tolist(),
+            internal_model_best_error=float(evolution.internal_model.best_error[0]),
+            predicted_satisfaction=evolution.predicted_satisfaction,
+            species={name: dict(getattr(evolution, name).species) for name in ENGINES},
+        )
+
+
+@dataclass
+class RunState:
+    """The run's history, saved in every checkpoint.
+
+    Attributes:
+        records: one per iteration done.
+        evaluations: the evaluations so far.
+        first_model: the world model after the first iteration (the summary compares it
+            with the final one).
+        modules: the world model's modules as last logged.
+    """
+
+    records: list[IterationRecord] = field(default_factory=list)
+    evaluations: list[Evaluation] = field(default_factory=list)
+    first_model: WorldModel | None = None
+    modules: list[str] | None = None
+
+
+def settings_record(settings: MDBSettings) -> dict[str, Any]:
+    """What a checkpoint says of how it was made: the project's version and the settings."""
+    return {"version": pbga_torch.__version__, "settings": settings.source}
+
+
+@contextmanager
+def interruptions_raise() -> Iterator[None]:
+    """Within the block, SIGTERM (a scheduler stopping the job) raises KeyboardInterrupt,
+    as Ctrl-C does, so the run saves a checkpoint before it stops."""
+
+    def interrupt(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt(f"signal {signum}")
+
+    try:
+        previous = signal.signal(signal.SIGTERM, interrupt)
+    except ValueError:  # not the main thread: leave signals alone
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _iterate(
+    brain: MDB, robot: Robot, evaluation_env: gym.Env, state: RunState, logger: TensorBoardLogger, settings: MDBSettings
+) -> None:
+    """One iteration of the loop, logged and recorded in ``state``, evaluated when due."""
+    config = settings.mdb
+    iteration = brain.iterate(robot)
+    step = iteration.index
+    _log_iteration(logger, brain, iteration)
+    state.records.append(IterationRecord.of(iteration))
+    if state.first_model is None:
+        state.first_model = iteration.evolution.model
+    described = iteration.evolution.model.describe()
+    if described != state.modules:
+        state.modules = described
+        logger.text("world_model/modules", "\n\n".join(described), step)
+    if step == 1 or step % config.evaluation_every == 0 or step == config.iterations:
+        evaluation = evaluate(
+            brain,
+            evaluation_env,
+            config.evaluation_episodes,
+            config.evaluation_steps,
+            _evaluation_seed(settings.run.seed),
+        )
+        state.evaluations.append(evaluation)
+        logger.log_scalars({"task/satisfaction": evaluation.satisfaction, "task/steps": evaluation.steps}, step)
+        if evaluation.success is not None:
+            logger.scalar("task/success", evaluation.success, step)
 
 
 def metrics(summary: dict[str, Any]) -> dict[str, float]:
@@ -220,12 +360,12 @@ def _log_iteration(logger: TensorBoardLogger, brain: MDB, iteration: Iteration) 
     )
 
 
-def _status(iteration: Iteration, evaluation: Evaluation | None) -> str:
+def _status(record: IterationRecord, evaluation: Evaluation | None) -> str:
     """World-model errors, satisfaction, wall time and real-time factor of an iteration."""
-    errors = ",".join(f"{e:.1e}" for e in iteration.evolution.world_model.best_error.tolist())
+    errors = ",".join(f"{e:.1e}" for e in record.world_model_best_error)
     text = (
-        f"wm={errors} sat={iteration.satisfaction:.2f} {iteration.wall_time * 1e3:.0f}ms "
-        f"rtf={iteration.simulated_time / iteration.wall_time:.1f}x"
+        f"wm={errors} sat={record.satisfaction:.2f} {record.wall_time * 1e3:.0f}ms "
+        f"rtf={record.simulated_time / record.wall_time:.1f}x"
     )
     if evaluation is not None and evaluation.success is not None:
         text += f" success={evaluation.success:.2f}"
@@ -237,11 +377,11 @@ def _write_results(
     brain: MDB,
     model: WorldModel,
     robot: RobotConfig,
-    history: list[Iteration],
+    records: list[IterationRecord],
     final: Trace,
     logger: TensorBoardLogger,
 ) -> dict[str, str]:
-    step = history[-1].index
+    step = records[-1].index
     files = {
         "world_model_state_dict": output_dir / "world_model.pt",
         "world_model_onnx": output_dir / "world_model.onnx",
@@ -258,7 +398,7 @@ def _write_results(
         },
         files["engines"],
     )
-    iterations = [it.index for it in history]
+    iterations = [record.index for record in records]
     drawn = {
         "predictions": figures.predictions(
             final.times,
@@ -270,7 +410,7 @@ def _write_results(
         "world_model_errors": figures.curves(
             iterations,
             {
-                name: [float(it.evolution.world_model.best_error[k]) for it in history]
+                name: [record.world_model_best_error[k] for record in records]
                 for k, name in enumerate(robot.perception_names)
             },
             "best MSE",
@@ -280,7 +420,7 @@ def _write_results(
     }
     for name in ("world_model", "internal_model", "strategy"):
         drawn[f"species_{name}"] = figures.species_area(
-            iterations, [getattr(it.evolution, name).species for it in history], f"{robot.name}: {name} species"
+            iterations, [record.species[name] for record in records], f"{robot.name}: {name} species"
         )
     for name, figure in drawn.items():
         files[name] = figures.save_png(figure, output_dir / f"{name}.png")
@@ -289,20 +429,14 @@ def _write_results(
 
 
 def _summary(
-    settings: MDBSettings,
-    brain: MDB,
-    model: WorldModel,
-    history: list[Iteration],
-    evaluations: list[Evaluation],
-    final: Trace,
-    first_model: WorldModel,
-    files: dict[str, str],
+    settings: MDBSettings, brain: MDB, model: WorldModel, state: RunState, final: Trace, files: dict[str, str]
 ) -> dict[str, Any]:
     """The numbers of a run; ``memory_mse_*`` compare the world model of the first iteration
     with the final one on the final memory."""
-    walls = np.array([it.wall_time for it in history])
-    simulated = np.array([it.simulated_time for it in history])
-    last = history[-1].evolution
+    records, evaluations, first_model = state.records, state.evaluations, state.first_model
+    walls = np.array([r.wall_time for r in records])
+    simulated = np.array([r.simulated_time for r in records])
+    last = records[-1]
     names = settings.robot.perception_names
     return {
         "run": {
@@ -316,7 +450,7 @@ def _summary(
         "timing": {
             "iteration_wall_s_mean": float(walls.mean()),
             "iteration_wall_s_median": float(np.median(walls)),
-            "evolution_wall_s_mean": float(np.mean([it.evolution_time for it in history])),
+            "evolution_wall_s_mean": float(np.mean([r.evolution_time for r in records])),
             "iteration_simulated_s": float(simulated.mean()),
             "real_time_factor": float(simulated.sum() / walls.sum()),
         },
@@ -329,14 +463,14 @@ def _summary(
         "evaluations": [dataclasses.asdict(e) for e in evaluations],
         "world_model": {
             "modules": model.describe(),
-            "best_error": dict(zip(names, last.world_model.best_error.tolist())),
+            "best_error": dict(zip(names, last.world_model_best_error)),
             "memory_mse_first_model": dict(zip(names, _memory_mse(first_model, brain.memory))),
             "memory_mse_final_model": dict(zip(names, _memory_mse(model, brain.memory))),
             "trace_mse": dict(zip(names, final.errors.tolist())),
         },
         "internal_model": {
             "modules": brain.internal_models.world_model().describe(),
-            "best_error": float(last.internal_model.best_error[0]),
+            "best_error": last.internal_model_best_error,
         },
         "strategy": {
             "predicted_satisfaction": last.predicted_satisfaction,

@@ -36,12 +36,15 @@ class TensorBoardLogger:
     Args:
         log_dir: the folder of the event files.
         histogram_every: log the histograms of expressed units every this many steps (>= 1).
+        purge_step: when resuming, the first step this run writes again (None otherwise).
     """
 
-    def __init__(self, log_dir: str | Path, histogram_every: int = 1) -> None:
+    def __init__(self, log_dir: str | Path, histogram_every: int = 1, purge_step: int | None = None) -> None:
         self.log_dir = Path(log_dir)
         self.histogram_every = Integer(low=1).check("logger.histogram_every", histogram_every)
-        self.writer = SummaryWriter(str(self.log_dir))
+        # A resumed run continues the curves: TensorBoard drops the events of the earlier
+        # process from purge_step on, those the resumed run writes again.
+        self.writer = SummaryWriter(str(self.log_dir), purge_step=purge_step)
 
     def layout(self, engines: Sequence[str], charts: Mapping[str, Mapping[str, Sequence[str]]] | None = None) -> None:
         """Write the custom-scalars layout: one category per engine with its species, best
@@ -122,7 +125,7 @@ class TensorBoardLogger:
 class NullLogger(TensorBoardLogger):
     """Logs nothing: for runs that want only the summary, the models and the PNG figures."""
 
-    def __init__(self, log_dir: str | Path | None = None) -> None:
+    def __init__(self, log_dir: str | Path | None = None, purge_step: int | None = None) -> None:
         self.log_dir = None if log_dir is None else Path(log_dir)
         self.histogram_every = 1
 
