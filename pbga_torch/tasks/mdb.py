@@ -217,14 +217,13 @@ def run(
             with interruptions_raise():
                 while brain.iterations < config.iterations:
                     _iterate(brain, robot, evaluation_env, state, logger, settings)
-                    if brain.iterations % settings.checkpoint.every == 0 and brain.iterations < config.iterations:
+                    if brain.iterations % settings.checkpoint.every == 0 or brain.iterations == config.iterations:
                         save()
                     progress.update(_status(state.records[-1], state.evaluations[-1] if state.evaluations else None))
         except KeyboardInterrupt:
             # The iteration under way is lost; the finished ones are kept for `pbga resume=...`.
             save()
             raise
-    save()
     final = trace(
         brain, Robot(evaluation_env, body, _evaluation_seed(seed) + config.evaluation_episodes), config.trace_steps
     )

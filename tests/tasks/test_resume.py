@@ -1,0 +1,180 @@
+"""Checkpoints and resuming: a run stopped anywhere, even by SIGKILL, ends as the
+uninterrupted run does."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import random
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import torch
+from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+import pbga_torch
+from pbga_torch.mdb.brain import MDB
+from pbga_torch.tasks import mdb
+from pbga_torch.tasks.app import compose_config
+from pbga_torch.tasks.checkpoints import CheckpointError, checkpoint_paths, load_latest, save_checkpoint
+from pbga_torch.tracking.tensorboard import NullLogger
+
+#: A run of seconds, evaluated twice and checkpointed after every iteration.
+SHORT = [
+    "mdb.iterations=8",
+    "pbga.population=30",
+    "mdb.evaluation_episodes=2",
+    "mdb.evaluation_steps=3",
+    "mdb.evaluation_every=4",
+    "mdb.trace_steps=5",
+    "mdb.start_perceptions=4",
+    "mdb.horizon=2",
+    "checkpoint.every=1",
+    "checkpoint.keep=2",
+    "progress=none",
+]
+#: The files whose bytes must not depend on interruptions.
+RESULTS = ("mdb.pt", "world_model.pt")
+
+
+def digest(folder: Path) -> dict[str, str]:
+    """Hashes of the engines' state and the world model, and the summary without timing."""
+    summary = json.loads((folder / "summary.json").read_text())
+    summary.pop("timing")
+    found = {name: hashlib.sha256((folder / name).read_bytes()).hexdigest() for name in RESULTS}
+    return {**found, "summary": json.dumps(summary, sort_keys=True)}
+
+
+def run_in_process(folder: Path, overrides: list[str], checkpoint: dict | None = None) -> None:
+    settings = mdb.settings(compose_config(overrides))
+    summary = mdb.run(settings, NullLogger(), folder, checkpoint)
+    (folder / "summary.json").write_text(json.dumps(summary))
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory) -> dict[str, str]:
+    folder = tmp_path_factory.mktemp("whole")
+    run_in_process(folder, SHORT)
+    return digest(folder)
+
+
+@pytest.mark.parametrize("stop_at", [1, 4, 7])
+def test_a_run_stopped_at_any_iteration_and_resumed_ends_as_the_uninterrupted_run(
+    tmp_path, monkeypatch, uninterrupted, stop_at
+):
+    real_iterate = MDB.iterate
+
+    def stopping(brain, robot):
+        if brain.iterations == stop_at:
+            raise KeyboardInterrupt
+        return real_iterate(brain, robot)
+
+    monkeypatch.setattr(MDB, "iterate", stopping)
+    with pytest.raises(KeyboardInterrupt):
+        run_in_process(tmp_path, SHORT)
+    assert checkpoint_paths(tmp_path)[-1].name == f"iteration_{stop_at:07d}.pt"  # saved at the interruption
+    monkeypatch.setattr(MDB, "iterate", real_iterate)
+    run_in_process(tmp_path, SHORT, load_latest(tmp_path))
+    assert digest(tmp_path) == uninterrupted
+
+
+def test_a_damaged_newest_checkpoint_falls_back_to_the_one_before_with_a_warning(tmp_path, caplog):
+    save_checkpoint(tmp_path, 1, {"x": torch.zeros(3)}, keep=3)
+    newest = save_checkpoint(tmp_path, 2, {"x": torch.ones(3)}, keep=3)
+    newest.write_bytes(newest.read_bytes()[:40])  # truncated, as a full disk would leave it
+    state = load_latest(tmp_path)
+    assert torch.equal(state["x"], torch.zeros(3)) and state["path"].endswith("iteration_0000001.pt")
+    assert "iteration_0000002.pt is damaged" in caplog.text
+
+
+def test_only_the_newest_checkpoints_are_kept_and_none_is_a_clear_error(tmp_path):
+    with pytest.raises(CheckpointError, match="holds no checkpoint"):
+        load_latest(tmp_path)
+    for iteration in range(1, 6):
+        save_checkpoint(tmp_path, iteration, {"i": iteration}, keep=2)
+    assert [p.name for p in checkpoint_paths(tmp_path)] == ["iteration_0000004.pt", "iteration_0000005.pt"]
+    assert sorted(p.name for p in (tmp_path / "checkpoints").iterdir()) == [
+        "iteration_0000004.pt",
+        "iteration_0000005.pt",
+    ]
+
+
+def test_a_checkpoint_records_the_version_and_the_settings(tmp_path):
+    run_in_process(tmp_path, [*SHORT, "mdb.iterations=2"])
+    state = load_latest(tmp_path)
+    assert state["version"] == pbga_torch.__version__
+    assert state["settings"]["mdb"]["iterations"] == 2 and state["settings"]["pbga"]["population"] == 30
+    assert state["brain"]["iterations"] == 2 and len(state["run"].records) == 2
+
+
+PBGA = Path(sys.executable).with_name("pbga")
+
+
+def start(folder: Path, resume: bool) -> subprocess.Popen:
+    arguments = (
+        [f"resume={folder}", "progress=log", "progress_every=1"]
+        if resume
+        else [*SHORT[:-1], "progress=log", "progress_every=1", f"hydra.run.dir={folder}"]
+    )
+    return subprocess.Popen([str(PBGA), *arguments], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def killed_until_done(folder: Path, rng: random.Random, kill_budget: int) -> int:
+    """Run into ``folder``, SIGKILL it and resume it until it finishes; returns the kills.
+
+    A kill lands either at a random moment of the first 2.5 s (start-up, first
+    iterations) or right after the run logs 1 or 2 more iterations, plus up to 15 ms (a
+    checkpoint takes a few ms to write, so some kills land while one is being written).
+    Each resume must start from the newest checkpoint, never older than the last
+    iteration the killed process logged (it logs an iteration after checkpointing it).
+    """
+    kills = last_logged = 0
+    while True:
+        process = start(folder, resume=bool(checkpoint_paths(folder)))
+        by_clock = kills < kill_budget and rng.random() < 0.3
+        more = rng.randint(1, 2) if kills < kill_budget and not by_clock else None
+        if by_clock:
+            time.sleep(rng.uniform(0.3, 2.5))
+            process.send_signal(signal.SIGKILL)
+        new = 0
+        for line in process.stdout:
+            resumed = re.search(r"resuming .* from iteration_(\d+)\.pt", line)
+            if resumed:
+                assert int(resumed.group(1)) >= last_logged, line
+            done = re.search(r"MDB hermes (\d+)/8", line)
+            if done:
+                last_logged, new = int(done.group(1)), new + 1
+                if more is not None and new >= more:
+                    time.sleep(rng.uniform(0.0, 0.015))
+                    process.send_signal(signal.SIGKILL)
+                    break
+        process.wait(timeout=120)
+        if process.returncode == 0:
+            return kills
+        assert process.returncode == -signal.SIGKILL, process.returncode
+        kills += 1
+        for path in checkpoint_paths(folder):
+            torch.load(path, weights_only=False)  # every file under a checkpoint's name reads back whole
+
+
+@pytest.mark.slow
+def test_sigkill_at_random_moments_never_loses_a_finished_iteration(tmp_path, uninterrupted):
+    """At least 20 SIGKILLs over a few runs; every run, however often it was killed and
+    resumed, ends equal to the uninterrupted one byte for byte, and its TensorBoard curve
+    holds every step once."""
+    rng = random.Random(0)
+    kills = runs = 0
+    while kills < 20:
+        folder = tmp_path / f"run{runs}"
+        kills += killed_until_done(folder, rng, 20 - kills)
+        runs += 1
+        assert digest(folder) == uninterrupted, folder
+        events = EventAccumulator(str(folder / "tensorboard"))
+        events.Reload()
+        assert [e.step for e in events.Scalars("world_model/best_error/0")] == list(range(1, 9)), folder
+    assert kills == 20
