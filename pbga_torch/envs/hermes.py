@@ -168,7 +168,9 @@ class HermesEnv(RobotEnv):
         self._gait_time += self.sim.timestep * self.substeps
         self._steps += 1
         obs, info = self._observe()
-        return obs, float(satisfaction(obs)), info["reached"], self._steps >= self.max_steps, info
+        info["fault"] = self.physics_fault()
+        terminated = info["reached"] or info["fault"] is not None
+        return obs, float(satisfaction(obs)), terminated, self._steps >= self.max_steps, info
 
     def _sample_objective(self, x: float, y: float) -> tuple[float, float]:
         for _ in range(1000):

@@ -19,6 +19,13 @@ from numpy.typing import ArrayLike
 from pbga_torch.core.checks import Integer, Real
 
 _SENSORS_OFF = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+_DIVERGENCE_WARNINGS = (
+    int(mujoco.mjtWarning.mjWARN_BADQACC),
+    int(mujoco.mjtWarning.mjWARN_BADQPOS),
+    int(mujoco.mjtWarning.mjWARN_BADQVEL),
+)
+#: A joint speed (m/s or rad/s) past which the simulation is taken to have exploded.
+EXPLODING_SPEED = 1e3
 
 
 class RobotModel:
@@ -127,6 +134,26 @@ class RobotEnv(gym.Env):
         self.sim = RobotModel(model_file)
         self.substeps = max(1, round(self.period / self.sim.timestep))
         self._steps = 0
+        self._warnings = 0  # MuJoCo divergence warnings seen (see physics_fault)
+
+    def physics_fault(self) -> str | None:
+        """Why the simulation can no longer be trusted, or None: a NaN or infinite state,
+        a state exploding past :data:`EXPLODING_SPEED`, MuJoCo's own divergence warnings
+        (it resets the data when the accelerations blow up) since the last check, or the
+        robot flipped over. An environment reports it as ``info["fault"]`` and ends the
+        episode."""
+        data = self.sim.data
+        if not (np.isfinite(data.qpos).all() and np.isfinite(data.qvel).all()):
+            return "simulator: NaN or infinite state"
+        if np.abs(data.qvel).max(initial=0.0) > EXPLODING_SPEED:
+            return f"simulator: exploding state (|qvel| > {EXPLODING_SPEED:g})"
+        warnings = sum(int(data.warning[w].number) for w in _DIVERGENCE_WARNINGS)
+        diverged, self._warnings = warnings > self._warnings, warnings
+        if diverged:
+            return "simulator: MuJoCo warned of divergence (bad qacc, qpos or qvel)"
+        if data.xmat[self.sim.root_body, 8] < 0.0:
+            return "simulator: the robot flipped over"
+        return None
 
     def get_state(self) -> dict[str, Any]:
         """Everything the next steps depend on, to resume an episode exactly: MuJoCo's
@@ -140,6 +167,7 @@ class RobotEnv(gym.Env):
             "physics": physics,
             "site_pos": self.sim.model.site_pos.copy(),
             "steps": self._steps,
+            "warnings": self._warnings,
             "np_random": self.np_random.bit_generator.state,
             **self.extra_state(),
         }
@@ -150,6 +178,7 @@ class RobotEnv(gym.Env):
         mujoco.mj_setState(self.sim.model, self.sim.data, state["physics"], mujoco.mjtState.mjSTATE_INTEGRATION)
         self.sim.model.site_pos[:] = state["site_pos"]
         self._steps = int(state["steps"])
+        self._warnings = int(state["warnings"])
         self.np_random.bit_generator.state = state["np_random"]
         self.set_extra_state(state)
         self.sim.model.opt.disableflags &= ~_SENSORS_OFF
@@ -177,3 +206,4 @@ class RobotEnv(gym.Env):
         self.sim.place(x, y, z, yaw)
         self.sim.simulate(np.zeros((physics_steps, self.sim.model.nu)))
         self._steps = 0
+        self._warnings = sum(int(self.sim.data.warning[w].number) for w in _DIVERGENCE_WARNINGS)

@@ -160,7 +160,8 @@ class PioneerEnv(RobotEnv):
         self.sim.simulate(np.broadcast_to(wheels, (self.substeps, 2)))
         self._steps += 1
         obs, info = self._observe()
-        terminated = self.terminate_on_collision and info["collision"]
+        info["fault"] = self.physics_fault()
+        terminated = (self.terminate_on_collision and info["collision"]) or info["fault"] is not None
         return obs, float(self.satisfaction(obs)), terminated, self._steps >= self.max_steps, info
 
     def _observe(self) -> tuple[np.ndarray, dict]:

@@ -109,6 +109,10 @@ class Transition:
         satisfaction: of the observation after it.
         episode_end: the episode terminated or was truncated after this step.
         success: the body's success event happened at this step.
+        fault: why the simulation failed at this step (``info["fault"]``), or None.
+        bad_reading: what was wrong with the observation (NaN, inf, or outside the
+            observation space), or None. A transition with either is not a pair to learn
+            from, and the episode was reset.
     """
 
     perception: np.ndarray
@@ -117,6 +121,27 @@ class Transition:
     satisfaction: float
     episode_end: bool
     success: bool
+    fault: str | None = None
+    bad_reading: str | None = None
+
+    @property
+    def usable(self) -> bool:
+        """Neither a simulator fault nor a bad reading."""
+        return self.fault is None and self.bad_reading is None
+
+
+def bad_reading(observation: np.ndarray, space: gym.spaces.Box) -> str | None:
+    """What is wrong with an observation, or None: entries that are not finite, or lie
+    outside ``space`` (beyond a float32 rounding of its bounds)."""
+    observation = np.asarray(observation, dtype=np.float64)
+    where = np.flatnonzero(~np.isfinite(observation))
+    if len(where):
+        return f"sensor: non-finite reading at observation indices {where.tolist()[:8]}"
+    tolerance = 1e-6
+    outside = np.flatnonzero((observation < space.low - tolerance) | (observation > space.high + tolerance))
+    if len(outside):
+        return f"sensor: reading outside the observation space at indices {outside.tolist()[:8]}"
+    return None
 
 
 class Robot:
@@ -150,9 +175,18 @@ class Robot:
         return self.observation[list(self.body.perception)]
 
     def step(self, unit_action: np.ndarray) -> Transition:
-        """Act for one interaction period with ``unit_action`` ``[n_actions]`` in [0, 1]."""
+        """Act for one interaction period with ``unit_action`` ``[n_actions]`` in [0, 1].
+
+        A simulator fault (``info["fault"]``) or a bad reading (:func:`bad_reading`) ends
+        the episode: the environment is reset and the transition says why, with a NaN
+        satisfaction, so that nothing broken is learnt from it."""
         perception = self.perception
         observation, _, terminated, truncated, info = self.env.step(unit_to_action(unit_action).astype(np.float32))
+        fault = info.get("fault")
+        reading = None if fault is not None else bad_reading(observation, self.env.observation_space)
+        if fault is not None or reading is not None:
+            self.observation, _ = self.env.reset()
+            return Transition(perception, unit_action, perception, float("nan"), True, False, fault, reading)
         satisfaction = float(np.asarray(self.body.satisfaction(observation)))
         success = bool(info.get(self.body.success, False)) if self.body.success else False
         self.observation = observation

@@ -18,6 +18,7 @@ An action output that a strategy does not express stays at 0.5, no action
 
 from __future__ import annotations
 
+import logging
 import time
 from dataclasses import dataclass
 from typing import Any
@@ -33,6 +34,12 @@ from pbga_torch.core.memory import ShortTermMemory
 from pbga_torch.core.world_model import WorldModel
 from pbga_torch.mdb.body import Body, Robot, Transition
 from pbga_torch.mdb.config import MDBConfig
+
+log = logging.getLogger(__name__)
+
+#: Steps tried per ``steps_per_iteration`` before an iteration gives up on finding a
+#: usable pair (every step a simulator fault or a bad reading).
+MAX_STEP_ATTEMPTS = 10
 
 
 class Strategy:
@@ -104,7 +111,8 @@ class Iteration:
 
     @property
     def satisfaction(self) -> float:
-        return float(np.mean([t.satisfaction for t in self.transitions]))
+        """Mean satisfaction of the usable transitions."""
+        return float(np.mean([t.satisfaction for t in self.transitions if t.usable]))
 
 
 class MDB:
@@ -146,6 +154,9 @@ class MDB:
         #: the current strategy; None until the first strategy evolution
         self.strategy: Strategy | None = None
         self.iterations = 0
+        #: transitions refused: simulator faults, and observations with bad readings
+        self.faults = 0
+        self.bad_readings = 0
 
     def state_dict(self) -> dict[str, Any]:
         """Everything to resume the brain exactly: the three engines (populations, errors,
@@ -160,6 +171,8 @@ class MDB:
             "generator": self.generator.get_state(),
             "strategy": None if self.strategy is None else self.strategy.individual,
             "iterations": self.iterations,
+            "faults": self.faults,
+            "bad_readings": self.bad_readings,
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -175,6 +188,7 @@ class MDB:
         individual = state["strategy"]
         self.strategy = None if individual is None else Strategy(self.strategies.population, individual)
         self.iterations = int(state["iterations"])
+        self.faults, self.bad_readings = int(state["faults"]), int(state["bad_readings"])
 
     @property
     def exploration(self) -> float:
@@ -195,7 +209,22 @@ class MDB:
     def remember(self, transition: Transition) -> None:
         """Store a transition's action-perception pair (the next perception continued
         across the wrap of circular entries, see :meth:`Body.continued`) and its
-        satisfaction pair."""
+        satisfaction pair. A simulator fault or a bad reading is counted and warned of,
+        and nothing is stored (with ``bad_readings="error"``, a bad reading raises).
+
+        Raises:
+            ValueError: on a bad reading with ``MDBConfig.bad_readings="error"``.
+        """
+        if transition.fault is not None:
+            self.faults += 1
+            log.warning("iteration %d: %s; episode reset, no pair stored", self.iterations + 1, transition.fault)
+            return
+        if transition.bad_reading is not None:
+            if self.config.bad_readings == "error":
+                raise ValueError(f"iteration {self.iterations + 1}: {transition.bad_reading} (mdb.bad_readings=error)")
+            self.bad_readings += 1
+            log.warning("iteration %d: %s; episode reset, no pair stored", self.iterations + 1, transition.bad_reading)
+            return
         action = transition.unit_action
         self.memory.add(
             torch.as_tensor(np.concatenate([transition.perception, action])),
@@ -262,10 +291,18 @@ class MDB:
         start = time.perf_counter()
         exploration = self.exploration
         transitions = []
-        for _ in range(self.config.steps_per_iteration):
+        # Refused transitions do not count; an empty memory cannot be evolved on.
+        attempts = 0
+        while sum(t.usable for t in transitions) < self.config.steps_per_iteration or len(self.memory) == 0:
+            if attempts == MAX_STEP_ATTEMPTS * self.config.steps_per_iteration:
+                raise RuntimeError(
+                    f"iteration {self.iterations + 1}: no usable action-perception pair in {attempts} steps "
+                    f"({transitions[-1].fault or transitions[-1].bad_reading})"
+                )
             transition = robot.step(self.act(robot.perception))
             self.remember(transition)
             transitions.append(transition)
+            attempts += 1
         evolving = time.perf_counter()
         evolution = self.evolve()
         end = time.perf_counter()

@@ -37,6 +37,10 @@ class MDBConfig:
         evaluation_steps: the step budget of an evaluation episode (>= 1).
         trace_steps: steps of the final trajectory on which the world model's predictions
             are compared with the simulated perceptions (>= 2).
+        bad_readings: an observation with NaN, inf or out-of-range readings: ``"skip"``
+            (the pair is refused, counted and warned of, the episode reset) or
+            ``"error"`` (the run stops with the reading named). Simulator faults are
+            always skipped and counted.
     """
 
     iterations: int = setting(200, Integer(low=1))
@@ -54,6 +58,7 @@ class MDBConfig:
     evaluation_episodes: int = setting(20, Integer(low=1))
     evaluation_steps: int = setting(100, Integer(low=1))
     trace_steps: int = setting(200, Integer(low=2))
+    bad_readings: str = setting("skip", OneOf(("skip", "error")))
 
     def __post_init__(self) -> None:
         check_settings(self)

@@ -41,7 +41,8 @@ def evaluate(brain: MDB, env: gym.Env, episodes: int, max_steps: int, seed: int)
         succeeded = False
         for steps in range(1, max_steps + 1):  # noqa: B007  (after the loop: the episode length)
             transition = robot.step(brain.act(robot.perception, explore=False))
-            satisfactions.append(transition.satisfaction)
+            if transition.usable:  # a simulator fault or a bad reading ends the episode unscored
+                satisfactions.append(transition.satisfaction)
             succeeded = succeeded or transition.success
             if transition.episode_end:
                 break
@@ -78,16 +79,20 @@ class Trace:
 def trace(brain: MDB, robot: Robot, steps: int) -> Trace:
     """Drive ``robot`` ``steps`` periods with the current strategy (exploring as the brain
     does now, so the trajectory is not only the greedy one) and predict every next
-    perception with the current world model; nothing is remembered."""
+    perception with the current world model; nothing is remembered. A step that ends in a
+    simulator fault or a bad reading has nothing to compare and is left out."""
     model = brain.world_models.world_model()
     inputs, perceptions = [], []
     for _ in range(steps):
         transition = robot.step(brain.act(robot.perception))
-        inputs.append(np.concatenate([transition.perception, transition.unit_action]))
-        perceptions.append(transition.next_perception)
+        if transition.usable:
+            inputs.append(np.concatenate([transition.perception, transition.unit_action]))
+            perceptions.append(transition.next_perception)
     with torch.no_grad():
         x = torch.as_tensor(np.array(inputs), dtype=brain.memory.inputs.dtype, device=brain.device)
         predictions = model(x).cpu().numpy()
     return Trace(
-        robot.period * np.arange(1, steps + 1), np.array(perceptions, dtype=np.float64), predictions.astype(np.float64)
+        robot.period * np.arange(1, len(inputs) + 1),
+        np.array(perceptions, dtype=np.float64),
+        predictions.astype(np.float64),
     )

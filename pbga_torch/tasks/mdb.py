@@ -350,6 +350,8 @@ def _log_iteration(logger: TensorBoardLogger, brain: MDB, iteration: Iteration) 
             "mdb/predicted_satisfaction": evolution.predicted_satisfaction,
             "mdb/exploration": iteration.exploration,
             "mdb/memory_size": len(brain.memory),
+            "reliability/simulator_faults": brain.faults,
+            "reliability/bad_readings": brain.bad_readings,
             "mdb/successes": sum(t.success for t in iteration.transitions),
             "time/iteration_wall_s": iteration.wall_time,
             "time/evolution_wall_s": iteration.evolution_time,
@@ -459,6 +461,7 @@ def _summary(
             "satisfaction_first": evaluations[0].satisfaction,
             "satisfaction_last": evaluations[-1].satisfaction,
         },
+        "reliability": {"simulator_faults": brain.faults, "bad_readings": brain.bad_readings},
         "evaluations": [dataclasses.asdict(e) for e in evaluations],
         "world_model": {
             "modules": model.describe(),

@@ -156,6 +156,7 @@ def test_the_readme_main_command_writes_models_summary_figures_and_events(tmp_pa
         "threads": 1,
     }
     assert [e["iteration"] for e in summary["evaluations"]] == [1, 3]
+    assert summary["reliability"] == {"simulator_faults": 0, "bad_readings": 0}
     assert summary["timing"]["real_time_factor"] > 0
     assert all(m.startswith("3-") for m in summary["world_model"]["modules"])
     for name in (
