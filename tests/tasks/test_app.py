@@ -181,6 +181,7 @@ def test_the_readme_main_command_writes_models_summary_figures_and_events(tmp_pa
         "strategy/species/1",
         "internal_model/expressed/hidden",
         "mdb/satisfaction",
+        "reliability/simulator_faults",
         "task/success",
         "time/real_time_factor",
         "summary/task/success_last",
