@@ -27,6 +27,10 @@ hydra:
   sweep:
     dir: multirun/${task.name}/${now:%Y-%m-%d_%H-%M-%S}
     subdir: ${hydra.job.num}_${task.subject}_seed${seed}
+  callbacks:
+    # A multirun checks the settings of every job before it launches any.
+    sweep_check:
+      _target_: pbga_torch.tasks.app.SweepCheck
   job_logging:
     loggers:
       # The ONNX exporter's passes report at INFO level; keep the run's log to warnings.

@@ -29,7 +29,12 @@ from typing import Any
 import hydra
 import torch
 from hydra import compose, initialize_config_module
+from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
+from hydra.core.global_hydra import GlobalHydra
 from hydra.core.hydra_config import HydraConfig
+from hydra.core.override_parser.overrides_parser import OverridesParser
+from hydra.errors import ConfigCompositionException
+from hydra.experimental.callback import Callback
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
@@ -60,9 +65,45 @@ log = logging.getLogger(__name__)
 
 def compose_config(overrides: Sequence[str] = ()) -> DictConfig:
     """The app's config with ``overrides`` (``"key=value"``, as on the command line),
-    composed as ``pbga`` would compose it: for scripts, notebooks and tests."""
+    composed as ``pbga`` would compose it: for scripts, notebooks and tests (and, inside
+    a running app, with its own Hydra)."""
+    if GlobalHydra.instance().is_initialized():
+        return compose("config", overrides=list(overrides))
     with initialize_config_module(version_base="1.3", config_module="pbga_torch.configs"):
         return compose("config", overrides=list(overrides))
+
+
+def check_settings_of(overrides: Sequence[str]) -> None:
+    """Compose the config of one run and check every setting its task reads.
+
+    Raises:
+        ConfigError: naming the setting.
+    """
+    cfg = compose_config(overrides)
+    task = task_module(cfg)
+    if cfg.get("resume") is None:
+        task.settings(cfg)
+
+
+class SweepCheck(Callback):
+    """Before a multirun launches anything, compose and check every job of the sweep, so
+    that one bad value stops the sweep with its message before any job runs (the
+    ``hydra.callbacks.sweep_check`` of ``configs/config.yaml``; for the basic sweeper's
+    grid, which the joblib, submitit and Ray launchers share)."""
+
+    def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
+        if "BasicSweeper" not in str(config.hydra.sweeper.get("_target_", "")):
+            return
+        parsed = OverridesParser.create().parse_overrides(list(config.hydra.overrides.task))
+        jobs = [job for batch in BasicSweeper.split_arguments(parsed, None) for job in batch]
+        for job in jobs:
+            try:
+                check_settings_of(job)
+            except (ConfigError, ConfigCompositionException) as error:
+                message = str(error).splitlines()[0]
+                print(f"pbga: error: in the sweep job {' '.join(job)}: {message}; no job was run", file=sys.stderr)
+                raise SystemExit(2) from None
+        log.info("the %d jobs of the sweep have valid settings", len(jobs))
 
 
 def task_module(cfg: DictConfig) -> ModuleType:

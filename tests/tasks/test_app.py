@@ -244,6 +244,17 @@ def test_the_replay_runs_from_the_command_line_into_its_own_folder(tmp_path):
 
 
 @pytest.mark.slow
+def test_a_sweep_with_one_bad_value_fails_before_any_job_runs(tmp_path):
+    command = [str(PBGA), "-m", "seed=0,1", "mdb.iterations=3,0", *TINY[1:], f"hydra.sweep.dir={tmp_path / 'sweep'}"]
+    result = subprocess.run(command, capture_output=True, text=True, timeout=120)
+    assert result.returncode == 2
+    last = result.stderr.strip().splitlines()[-1]
+    assert last.startswith("pbga: error: in the sweep job seed=0 mdb.iterations=0 pbga.population=30")
+    assert last.endswith(": mdb.iterations must be an integer >= 1, got 0; no job was run")
+    assert not (tmp_path / "sweep").exists()
+
+
+@pytest.mark.slow
 @pytest.mark.parametrize("launcher", ["joblib", "submitit_local"])
 def test_a_two_job_sweep(tmp_path, launcher):
     command = [
