@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import importlib
 import logging
+import shutil
 import sys
 import warnings
 from collections.abc import Sequence
@@ -180,8 +181,11 @@ def main(cfg: DictConfig) -> None:
         purge_step = None if checkpoint is None else checkpoint["brain"]["iterations"] + 1
         logger = open_logger(cfg, output_dir, purge_step)
     except ConfigError as error:
-        # A bad setting is the user's to mend: its message, not a traceback.
+        # A bad setting is the user's to mend: its message, not a traceback, and no run
+        # folder left behind with nothing in it but Hydra's record of the attempt.
         print(f"pbga: error: {error}", file=sys.stderr)
+        if cfg.get("resume") is None and {p.name for p in output_dir.iterdir()} <= {".hydra", "app.log"}:
+            shutil.rmtree(output_dir, ignore_errors=True)
         raise SystemExit(2) from None
     torch.set_num_threads(run_config(cfg).threads)
     with logger:

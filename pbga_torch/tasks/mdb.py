@@ -106,11 +106,14 @@ class RobotConfig:
         return _indices("perception", self.perception)
 
     def make_env(self) -> gym.Env:
-        """The environment; a constructor argument it refuses raises :class:`ConfigError`."""
+        """The environment; a constructor argument it refuses, or a model file it cannot
+        find, raises :class:`ConfigError`."""
         try:
             return gym.make(self.env, **self.env_kwargs)
         except (ValueError, TypeError) as error:
             raise ConfigError(f"robot.env_kwargs: {error}") from None
+        except FileNotFoundError as error:
+            raise ConfigError(f"robot.env: {self.env} cannot load its model file: {error}") from None
 
     def body(self, env: gym.Env) -> Body:
         feedback = () if self.action_feedback is None else _indices("action_feedback", self.action_feedback)

@@ -206,11 +206,15 @@ def layout_charts(events: EventAccumulator) -> dict[str, dict[str, list[str]]]:
 @pytest.mark.slow
 def test_the_main_command_refuses_a_bad_value_naming_it(tmp_path):
     result = subprocess.run(
-        [str(PBGA), "mdb.iterations=0", f"hydra.run.dir={tmp_path}"], capture_output=True, text=True, timeout=120
+        [str(PBGA), "mdb.iterations=0", f"hydra.run.dir={tmp_path / 'run'}"],
+        capture_output=True,
+        text=True,
+        timeout=120,
     )
     assert result.returncode == 2
     assert result.stderr.strip().splitlines()[-1] == "pbga: error: mdb.iterations must be an integer >= 1, got 0"
     assert "Traceback" not in result.stderr
+    assert not (tmp_path / "run").exists()  # the empty run folder Hydra made is gone
 
 
 @pytest.mark.slow
