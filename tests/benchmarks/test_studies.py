@@ -12,7 +12,7 @@ import torch
 from hydra.errors import ConfigCompositionException
 
 import pbga_torch as pb
-from benchmarks import dynamic_fitness, replay_study, selection_study
+from benchmarks import dynamic_fitness, replay_study, selection_study, soak
 from benchmarks.study_report import mean_ci
 
 
@@ -150,3 +150,11 @@ def test_the_replay_study_aggregates_seeds(tmp_path):
     assert "| pbga |" in (tmp_path / "replay_study.md").read_text()
     with pytest.raises(ConfigCompositionException, match="Could not override 'pairs'"):
         replay_study.study(1, ["pairs=12"], tmp_path)
+
+
+def test_the_soak_reports_time_and_resident_memory_at_both_ends(tmp_path):
+    soak.main(["--generations", "40", "--iterations", "20", "--out", str(tmp_path)])
+    results = json.loads((tmp_path / "soak.json").read_text())
+    for run in ("engine", "mdb"):
+        assert results[run]["resident_mib"]["end"]["mean"] > 0 and results[run]["step_ms"]["start"]["mean"] > 0
+    assert "MiB growth" in (tmp_path / "soak.md").read_text() and (tmp_path / "soak_resident.png").stat().st_size
