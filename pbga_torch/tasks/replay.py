@@ -117,6 +117,7 @@ def run(settings: ReplaySettings, logger: TensorBoardLogger, output_dir: Path) -
     """
     config = settings.replay
     stream = load_stream(config.stream)
+    logger.scalar("reliability/skipped_rows", len(stream.skipped), 0)  # bad rows of the log (bad_rows=skip)
     inputs, targets = replay_pairs(stream, config)
     device = torch.device(settings.run.device)
     inputs, targets = inputs.to(device), targets.to(device)

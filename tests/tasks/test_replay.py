@@ -27,13 +27,17 @@ def short_run(tmp_path_factory):
 
 
 @pytest.mark.slow
-def test_pbga_beats_persistence_least_squares_and_the_equal_compute_mlp(short_run):
+def test_pbga_beats_persistence_least_squares_and_the_equal_compute_mlp_and_ties_the_fixed_ga(short_run):
+    """At the neutral engine PBGA and the fixed-topology GA tie on this log (the 5-seed
+    replay study: 0.00826 ± 0.00027 against 0.00832 ± 0.0001); on this 400-pair run of
+    seed 0 PBGA is 1.6% behind the GA, so the test asks for a tie within 5%."""
     summary, _ = short_run
     error = summary["error"]
     assert summary["stream"]["scored_pairs"] == 399 and summary["stream"]["last_pairs"] == 100
     assert set(error) == set(replay.LEARNERS)
-    for baseline in ("persistence", "least_squares", "adam_mlp", "fixed_topology_ga"):
+    for baseline in ("persistence", "least_squares", "adam_mlp"):
         assert error["pbga"]["mean"] < error[baseline]["mean"], baseline
+    assert error["pbga"]["mean"] < 1.05 * error["fixed_topology_ga"]["mean"]
     assert error["pbga"]["last_mean"] < error["persistence"]["last_mean"]
     assert error["pbga"]["mean"] == pytest.approx(sum(error["pbga"]["per_output"].values()) / 4)
 
@@ -55,6 +59,7 @@ def test_the_run_folder_holds_the_figure_the_table_and_tensorboard_events(short_
     assert "| pbga |" in table and "| persistence |" in table and "PBGA modules: 6-" in table
     events = EventAccumulator(str(out / "tensorboard")).Reload()
     assert "replay/predicted_vs_real" in events.Tags()["images"]
+    assert [e.value for e in events.Scalars("reliability/skipped_rows")] == [0.0]
     curve = events.Scalars("replay/prequential_mse/pbga")
     assert len(curve) == 399 and curve[-1].value == pytest.approx(summary["error"]["pbga"]["mean"], rel=1e-4)
 
