@@ -215,7 +215,7 @@ def run(
 
     title = f"MDB {robot_config.name}"
     with Progress(config.iterations, title, settings.run.progress, settings.run.progress_every) as progress:
-        progress.done = brain.iterations
+        progress.resume_at(brain.iterations)
         try:
             with interruptions_raise():
                 while brain.iterations < config.iterations:

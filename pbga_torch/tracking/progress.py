@@ -46,6 +46,12 @@ class Progress:
         self._start = time.perf_counter()
         self._bar = tqdm(total=total, desc=description, dynamic_ncols=True, file=stream) if mode == "bar" else None
 
+    def resume_at(self, done: int) -> None:
+        """Count ``done`` steps as already done (a resumed run)."""
+        self.done = done
+        if self._bar is not None:
+            self._bar.update(done)
+
     def update(self, text: str) -> None:
         """One step done; ``text`` says where the run stands (errors, rates)."""
         self.done += 1
