@@ -11,6 +11,10 @@ end: resident memory (``/proc/self/statm``) and wall time per step.
 - **MDB**: ``--iterations`` iterations of the Darwinist loop on Hermes II with the default
   settings (evaluations and logging off: the loop itself).
 
+The engine runs twice, keeping denormal floats and flushing them to zero as the tasks do
+(:func:`pbga_torch.tasks.settings.flush_denormals`): saturated sigmoids make denormals,
+which slow a long run down.
+
 Growth is the end window's mean minus the start window's; flat means within the noise
 of the windows (their standard deviations are reported beside).
 """
@@ -34,6 +38,7 @@ import pbga_torch.envs
 from benchmarks.study_report import markdown_table, parse_study_args, publish, study_parser
 from pbga_torch.envs import hermes
 from pbga_torch.mdb import MDB, Body, MDBConfig, Robot
+from pbga_torch.tasks.settings import flush_denormals
 
 PAGE = os.sysconf("SC_PAGE_SIZE")
 
@@ -90,9 +95,13 @@ def mdb_soak(iterations: int) -> dict[str, Any]:
 
 
 def study(generations: int, iterations: int) -> dict[str, Any]:
-    results = {"engine": engine_soak(generations)}
+    """The engine without and with denormals flushed (as the tasks run), then the MDB
+    with them flushed."""
+    results = {"engine, denormals kept": engine_soak(generations)}
+    flush_denormals()
+    results["engine, denormals flushed"] = engine_soak(generations)
     print("engine done", flush=True)
-    results["mdb"] = mdb_soak(iterations)
+    results["mdb, denormals flushed"] = mdb_soak(iterations)
     return results
 
 

@@ -29,7 +29,7 @@ from pbga_torch.core.memory import ShortTermMemory
 from pbga_torch.core.world_model import WorldModel
 from pbga_torch.mdb import MDB, Body, Evaluation, Iteration, MDBConfig, Robot, Trace, evaluate, trace
 from pbga_torch.tasks.checkpoints import save_checkpoint
-from pbga_torch.tasks.settings import ConfigError, RunConfig, checked, run_config
+from pbga_torch.tasks.settings import ConfigError, RunConfig, checked, flush_denormals, run_config
 from pbga_torch.tasks.summary import numbers
 from pbga_torch.tracking import figures
 from pbga_torch.tracking.progress import Progress
@@ -186,6 +186,7 @@ def run(
     one (``checkpoint``, from :func:`~pbga_torch.tasks.checkpoints.load_latest`), the run
     continues from it and ends as the uninterrupted run would have.
     """
+    flush_denormals()
     robot_config, config, seed = settings.robot, settings.mdb, settings.run.seed
     env, evaluation_env = robot_config.make_env(), robot_config.make_env()
     body = robot_config.body(env)

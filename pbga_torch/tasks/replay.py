@@ -32,7 +32,7 @@ from pbga_torch.core.engine import PBGA
 from pbga_torch.core.genome import Architecture
 from pbga_torch.core.memory import POLICIES, ShortTermMemory
 from pbga_torch.data.streams import ActionPerceptionStream, StreamConfig, load_stream
-from pbga_torch.tasks.settings import ConfigError, RunConfig, checked, run_config
+from pbga_torch.tasks.settings import ConfigError, RunConfig, checked, flush_denormals, run_config
 from pbga_torch.tracking import figures
 from pbga_torch.tracking.progress import Progress
 from pbga_torch.tracking.tensorboard import TensorBoardLogger
@@ -115,6 +115,7 @@ def run(settings: ReplaySettings, logger: TensorBoardLogger, output_dir: Path) -
         the summary: the stream and mapping used, the compute per pair, the errors
         (per output and mean, over the run and its last part), PBGA's modules.
     """
+    flush_denormals()
     config = settings.replay
     stream = load_stream(config.stream)
     logger.scalar("reliability/skipped_rows", len(stream.skipped), 0)  # bad rows of the log (bad_rows=skip)

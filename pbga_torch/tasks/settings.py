@@ -103,6 +103,19 @@ def checked(cls: type, node: DictConfig | Mapping[str, Any], key: str, passed_ov
         raise ConfigError(f"{key or 'config'}: {message}") from None
 
 
+def flush_denormals() -> None:
+    """Flush denormal floats to zero in this process, for the tasks' long runs.
+
+    Gaussian mutation lets weights wander, sigmoids saturate, and outputs near 0 become
+    denormal numbers, which x86 CPUs compute many times slower: without this, a
+    generation at P = 400 was 28% slower after 3 000 generations (``benchmarks/soak.py``),
+    with it flat. Values below 1e-38 become 0, which no error of [0, 1] targets notices.
+    Library users who run long evolutions can call it (or ``torch.set_flush_denormal``)
+    themselves; the engine leaves the process's settings alone.
+    """
+    torch.set_flush_denormal(True)
+
+
 def run_config(cfg: DictConfig) -> RunConfig:
     """The checked shared settings at the top level of ``cfg``."""
     return checked(RunConfig, {f.name: cfg[f.name] for f in dataclasses.fields(RunConfig)}, "")

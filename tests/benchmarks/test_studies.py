@@ -155,6 +155,6 @@ def test_the_replay_study_aggregates_seeds(tmp_path):
 def test_the_soak_reports_time_and_resident_memory_at_both_ends(tmp_path):
     soak.main(["--generations", "40", "--iterations", "20", "--out", str(tmp_path)])
     results = json.loads((tmp_path / "soak.json").read_text())
-    for run in ("engine", "mdb"):
+    for run in ("engine, denormals kept", "engine, denormals flushed", "mdb, denormals flushed"):
         assert results[run]["resident_mib"]["end"]["mean"] > 0 and results[run]["step_ms"]["start"]["mean"] > 0
     assert "MiB growth" in (tmp_path / "soak.md").read_text() and (tmp_path / "soak_resident.png").stat().st_size
