@@ -26,10 +26,10 @@ def engines(draw) -> tuple[pb.PBGA, pb.ShortTermMemory]:
     dtype = draw(st.sampled_from(["float32", "float64"]))
     config = pb.PBGAConfig(
         population=draw(st.integers(arch.n_outputs + 1, 24)),
-        promoter_probability=draw(st.floats(0.0, 1.0)),
-        crossover_rate=draw(st.floats(0.0, 1.0)),
-        promoter_crossover_rate=draw(st.floats(0.0, 1.0)),
-        promoter_mutation_rate=draw(st.floats(0.0, 0.5)),
+        promoter_probability=draw(st.floats(0.0, 1.0, allow_subnormal=False)),
+        crossover_rate=draw(st.floats(0.0, 1.0, allow_subnormal=False)),
+        promoter_crossover_rate=draw(st.floats(0.0, 1.0, allow_subnormal=False)),
+        promoter_mutation_rate=draw(st.floats(0.0, 0.5, allow_subnormal=False)),
         dtype=dtype,
     )
     engine = pb.PBGA(arch, config, seed=draw(st.integers(0, 2**16)))
