@@ -215,19 +215,19 @@ def run(
         )
 
     title = f"MDB {robot_config.name}"
-    with Progress(config.iterations, title, settings.run.progress, settings.run.progress_every) as progress:
+    with (
+        Progress(config.iterations, title, settings.run.progress, settings.run.progress_every) as progress,
+        deferred_interruptions() as stop,
+    ):
         progress.resume_at(brain.iterations)
-        try:
-            with interruptions_raise():
-                while brain.iterations < config.iterations:
-                    _iterate(brain, robot, evaluation_env, state, logger, settings)
-                    if brain.iterations % settings.checkpoint.every == 0 or brain.iterations == config.iterations:
-                        save()
-                    progress.update(_status(state.records[-1], state.evaluations[-1] if state.evaluations else None))
-        except KeyboardInterrupt:
-            # The iteration under way is lost; the finished ones are kept for `pbga resume=...`.
-            save()
-            raise
+        while brain.iterations < config.iterations:
+            _iterate(brain, robot, evaluation_env, state, logger, settings)
+            due = brain.iterations % settings.checkpoint.every == 0 or brain.iterations == config.iterations
+            if due or stop.requested:
+                save()
+            progress.update(_status(state.records[-1], state.evaluations[-1] if state.evaluations else None))
+            if stop.requested:
+                raise KeyboardInterrupt(f"stopped by signal {stop.requested} after iteration {brain.iterations}")
     final = trace(
         brain, Robot(evaluation_env, body, _evaluation_seed(seed) + config.evaluation_episodes), config.trace_steps
     )
@@ -289,23 +289,36 @@ def settings_record(settings: MDBSettings) -> dict[str, Any]:
     return {"version": pbga_torch.__version__, "settings": settings.source}
 
 
-@contextmanager
-def interruptions_raise() -> Iterator[None]:
-    """Within the block, SIGTERM (a scheduler stopping the job) raises KeyboardInterrupt,
-    as Ctrl-C does, so the run saves a checkpoint before it stops."""
+@dataclass
+class StopRequest:
+    """The signal that asked the run to stop, or 0."""
 
-    def interrupt(signum: int, frame: object) -> None:
-        raise KeyboardInterrupt(f"signal {signum}")
+    requested: int = 0
+
+
+@contextmanager
+def deferred_interruptions() -> Iterator[StopRequest]:
+    """Within the block, Ctrl-C (SIGINT) and SIGTERM (a scheduler stopping the job) only
+    ask the run to stop: it finishes the iteration under way, whose state would be half
+    changed, saves a checkpoint and raises KeyboardInterrupt. A second signal stops it at
+    once, losing the iteration under way as a kill would."""
+    stop = StopRequest()
+
+    def request(signum: int, frame: object) -> None:
+        if stop.requested:
+            raise KeyboardInterrupt(f"signal {signum}")
+        stop.requested = signum
 
     try:
-        previous = signal.signal(signal.SIGTERM, interrupt)
+        previous = {sig: signal.signal(sig, request) for sig in (signal.SIGINT, signal.SIGTERM)}
     except ValueError:  # not the main thread: leave signals alone
-        yield
+        yield stop
         return
     try:
-        yield
+        yield stop
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 def _iterate(

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import random
 import re
 import signal
@@ -38,6 +39,8 @@ SHORT = [
     "checkpoint.keep=2",
     "progress=none",
 ]
+#: The same run checkpointed every third iteration, so that a stop between them shows.
+EVERY_THIRD = [o for o in SHORT if not o.startswith("checkpoint.every")] + ["checkpoint.every=3"]
 #: The files whose bytes must not depend on interruptions.
 RESULTS = ("mdb.pt", "world_model.pt")
 
@@ -63,23 +66,25 @@ def uninterrupted(tmp_path_factory) -> dict[str, str]:
     return digest(folder)
 
 
-@pytest.mark.parametrize("stop_at", [1, 4, 7])
+@pytest.mark.parametrize(("stop_at", "sig"), [(1, signal.SIGINT), (4, signal.SIGTERM), (7, signal.SIGINT)])
 def test_a_run_stopped_at_any_iteration_and_resumed_ends_as_the_uninterrupted_run(
-    tmp_path, monkeypatch, uninterrupted, stop_at
+    tmp_path, monkeypatch, uninterrupted, stop_at, sig
 ):
-    real_iterate = MDB.iterate
+    """Ctrl-C or SIGTERM in the middle of an iteration (after its pair is stored, while
+    it evolves): the run finishes that iteration, checkpoints it and stops."""
+    real_evolve = MDB.evolve
 
-    def stopping(brain, robot):
-        if brain.iterations == stop_at:
-            raise KeyboardInterrupt
-        return real_iterate(brain, robot)
+    def interrupted(brain):
+        if brain.iterations == stop_at - 1:
+            os.kill(os.getpid(), sig)
+        return real_evolve(brain)
 
-    monkeypatch.setattr(MDB, "iterate", stopping)
-    with pytest.raises(KeyboardInterrupt):
-        run_in_process(tmp_path, SHORT)
+    monkeypatch.setattr(MDB, "evolve", interrupted)
+    with pytest.raises(KeyboardInterrupt, match=f"after iteration {stop_at}"):
+        run_in_process(tmp_path, EVERY_THIRD)
     assert checkpoint_paths(tmp_path)[-1].name == f"iteration_{stop_at:07d}.pt"  # saved at the interruption
-    monkeypatch.setattr(MDB, "iterate", real_iterate)
-    run_in_process(tmp_path, SHORT, load_latest(tmp_path))
+    monkeypatch.setattr(MDB, "evolve", real_evolve)
+    run_in_process(tmp_path, EVERY_THIRD, load_latest(tmp_path))
     assert digest(tmp_path) == uninterrupted
 
 
