@@ -180,7 +180,6 @@ class MDB:
         engines that step on the memories stay attached to the brain's own."""
         self.memory.load_state_dict(state["memory"])
         self.satisfaction_memory.load_state_dict(state["satisfaction_memory"])
-        self.world_models.memory, self.internal_models.memory = self.memory, self.satisfaction_memory
         for name in ("world_models", "internal_models", "strategies"):
             getattr(self, name).load_state_dict(state[name])
         self.world_models.memory, self.internal_models.memory = self.memory, self.satisfaction_memory

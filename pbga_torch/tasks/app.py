@@ -7,7 +7,8 @@ task module has
 - ``GROUPS``: the top-level groups it reads besides the app's own keys;
 - ``settings(cfg)``: its checked settings (:class:`~pbga_torch.tasks.settings.ConfigError`
   naming the key otherwise);
-- ``run(settings, logger, output_dir) -> summary``;
+- ``run(settings, logger, output_dir) -> summary``, and ``checkpoint=`` for a task that
+  resumes (the mdb task);
 - ``metrics(summary)``: the summary's headline numbers.
 
 Every setting is checked before the task starts. The run has one TensorBoard writer, the
@@ -128,13 +129,16 @@ def open_logger(cfg: DictConfig, output_dir: Path, purge_step: int | None = None
         raise ConfigError(message if message.startswith("logger.") else f"logger: {message}") from None
 
 
+def overridden_keys() -> list[str]:
+    """The keys the command line set (``+`` and ``~`` prefixes dropped), in order."""
+    return [override.split("=", 1)[0].lstrip("+~") for override in HydraConfig.get().overrides.task]
+
+
 def hyperparameters(cfg: DictConfig) -> dict[str, Any]:
     """The run's task, seed and every setting the command line overrode (for the HParams tab)."""
-    hydra_cfg = HydraConfig.get()
-    choices = hydra_cfg.runtime.choices
+    choices = HydraConfig.get().runtime.choices
     values: dict[str, Any] = {"task": cfg.task.name, "seed": cfg.seed}
-    for override in hydra_cfg.overrides.task:
-        key = override.split("=", 1)[0].lstrip("+~")
+    for key in overridden_keys():
         value = choices[key] if key in choices else OmegaConf.select(cfg, key)
         values[key] = value if isinstance(value, (int, float, str, bool)) else str(value)
     return values
@@ -149,8 +153,7 @@ def resumed_config(cfg: DictConfig) -> tuple[DictConfig, dict[str, Any]]:
         ConfigError: no intact checkpoint there, one from another version of pbga_torch,
             or another setting given on the command line.
     """
-    overridden = {o.split("=", 1)[0].lstrip("+~") for o in HydraConfig.get().overrides.task}
-    refused = sorted(overridden - {"resume", *RESUME_OVERRIDES})
+    refused = sorted(set(overridden_keys()) - {"resume", *RESUME_OVERRIDES})
     if refused:
         raise ConfigError(f"resume continues with the settings stored in the checkpoint; {refused[0]} cannot be set")
     try:

@@ -407,15 +407,7 @@ def _write_results(
     }
     torch.save(model.state_dict(), files["world_model_state_dict"])
     model.save_onnx(files["world_model_onnx"])
-    torch.save(
-        {
-            "world_models": brain.world_models.state_dict(),
-            "internal_models": brain.internal_models.state_dict(),
-            "strategies": brain.strategies.state_dict(),
-            "strategy": brain.strategy.individual,
-        },
-        files["engines"],
-    )
+    torch.save(brain.state_dict(), files["engines"])
     iterations = [record.index for record in records]
     drawn = {
         "predictions": figures.predictions(
