@@ -6,18 +6,20 @@ the short-term memory (:mod:`~pbga_torch.core.memory`), the engine
 (:mod:`~pbga_torch.core.engine`) and the world model it assembles
 (:mod:`~pbga_torch.core.world_model`)."""
 
-from pbga_torch.core.config import PBGAConfig
+from pbga_torch.core.config import DType, PBGAConfig
 from pbga_torch.core.engine import PBGA, FitnessFunction, GenerationStats
 from pbga_torch.core.express import Phenotype
 from pbga_torch.core.genome import Architecture, Population, pattern_name
-from pbga_torch.core.memory import ShortTermMemory
+from pbga_torch.core.memory import MemoryPolicy, ShortTermMemory
 from pbga_torch.core.world_model import ModuleNetwork, WorldModel
 
 __all__ = [
     "PBGA",
     "Architecture",
+    "DType",
     "FitnessFunction",
     "GenerationStats",
+    "MemoryPolicy",
     "ModuleNetwork",
     "PBGAConfig",
     "Phenotype",

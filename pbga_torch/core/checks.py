@@ -2,9 +2,10 @@
 
 A settings dataclass declares the rule of each field with :func:`setting` and calls
 :func:`check_settings` from ``__post_init__``. The Hydra application composes the same
-dataclasses as structured configs, which check the types when the config is composed;
-these rules check what a schema cannot express (ranges, choices, lengths), and the types
-again for library users who build the dataclasses in Python. A broken rule raises
+dataclasses as structured configs, which check the types and the choices (fields typed
+by a ``StrEnum``) when the config is composed; these rules check what a schema cannot
+express (ranges, lengths), and the types and choices again for library users who build
+the dataclasses in Python, where a choice may be given as its string. A broken rule raises
 ``ValueError("<Class>.<field> must be <what the rule says>, got <value>")``.
 
     @dataclass(frozen=True)
@@ -18,6 +19,7 @@ again for library users who build the dataclasses in Python. A broken rule raise
 from __future__ import annotations
 
 import dataclasses
+import enum
 import math
 import numbers
 from collections.abc import Mapping
@@ -113,16 +115,26 @@ POSITIVE = Real(0.0, low_open=True)
 
 @dataclasses.dataclass(frozen=True)
 class OneOf(Rule):
-    """One of a few choices."""
+    """One of a few choices: the members of a string enum (``enum.StrEnum``), given as
+    members or as their strings and converted to members, or the items of a tuple."""
 
-    choices: tuple[Any, ...]
+    choices: type[enum.StrEnum] | tuple[Any, ...]
+
+    @property
+    def _values(self) -> tuple[Any, ...]:
+        return tuple(self.choices) if isinstance(self.choices, tuple) else tuple(m.value for m in self.choices)
 
     @property
     def description(self) -> str:
-        return f"one of {list(self.choices)}"
+        return f"one of {list(self._values)}"
 
     def valid(self, value: Any) -> bool:
-        return any(value == c and type(value) is type(c) for c in self.choices)
+        if isinstance(self.choices, tuple):
+            return any(value == c and type(value) is type(c) for c in self.choices)
+        return isinstance(value, str) and value in self._values
+
+    def convert(self, value: Any) -> Any:
+        return value if isinstance(self.choices, tuple) else self.choices(value)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -228,6 +240,23 @@ def setting(default: Any = dataclasses.MISSING, rule: Rule | None = None, *, fac
     """A dataclass field whose value :func:`check_settings` checks against ``rule``;
     ``factory`` makes a mutable default."""
     return dataclasses.field(default=default, default_factory=factory, metadata={"rule": rule})
+
+
+class OnBadData(enum.StrEnum):
+    """What to do with a reading that is not finite or not in its range."""
+
+    skip = "skip"  #: refuse it, count it and warn
+    error = "error"  #: stop with the reading named
+
+
+def plain_settings(settings: Any) -> dict[str, Any]:
+    """``dataclasses.asdict(settings)`` with every choice (a ``StrEnum`` member) as its
+    string, for files that ``torch.load(..., weights_only=True)`` reads back."""
+
+    def plain(items: list[tuple[str, Any]]) -> dict[str, Any]:
+        return {key: str(value) if isinstance(value, enum.Enum) else value for key, value in items}
+
+    return dataclasses.asdict(settings, dict_factory=plain)
 
 
 def check_settings(settings: Any) -> None:

@@ -3,13 +3,22 @@
 
 from __future__ import annotations
 
+import enum
 from dataclasses import dataclass
 
 import torch
 
 from pbga_torch.core.checks import POSITIVE, PROBABILITY, Flag, Integer, OneOf, check_settings, setting
 
-DTYPES = {"float32": torch.float32, "float64": torch.float64}
+
+class DType(enum.StrEnum):
+    """The floating-point type of the genes and of the evaluation."""
+
+    float32 = "float32"
+    float64 = "float64"
+
+
+TORCH_DTYPES = {DType.float32: torch.float32, DType.float64: torch.float64}
 
 
 @dataclass(frozen=True)
@@ -38,7 +47,7 @@ class PBGAConfig:
             (:mod:`pbga_torch.core.selection`). Needs ``population`` > the outputs.
         eval_budget_bytes: activations of one evaluation chunk stay under this (>= 1);
             the population is evaluated in chunks when it would not fit.
-        dtype: "float32" or "float64" for the genes and the evaluation.
+        dtype: :class:`DType` (``"float32"`` or ``"float64"``) of the genes and the evaluation.
     """
 
     population: int = setting(400, Integer(low=2))
@@ -52,11 +61,11 @@ class PBGAConfig:
     tournament_size: int = setting(2, Integer(low=1))
     elitism: bool = setting(True, Flag())
     eval_budget_bytes: int = setting(256 * 2**20, Integer(low=1))
-    dtype: str = setting("float32", OneOf(tuple(DTYPES)))
+    dtype: DType = setting(DType.float32, OneOf(DType))
 
     def __post_init__(self) -> None:
         check_settings(self)
 
     @property
     def torch_dtype(self) -> torch.dtype:
-        return DTYPES[self.dtype]
+        return TORCH_DTYPES[self.dtype]

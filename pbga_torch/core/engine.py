@@ -10,6 +10,7 @@ from typing import Any
 import torch
 
 from pbga_torch.core import selection
+from pbga_torch.core.checks import plain_settings
 from pbga_torch.core.config import PBGAConfig
 from pbga_torch.core.express import Phenotype, mask_unexpressed, memory_errors
 from pbga_torch.core.genome import Architecture, Population, pattern_name
@@ -221,7 +222,7 @@ class PBGA:
         random generator's state and the short-term memory."""
         return {
             "arch": dataclasses.asdict(self.arch),
-            "config": dataclasses.asdict(self.config),
+            "config": plain_settings(self.config),
             "promoters": self.population.promoters.clone(),
             "genes": self.population.genes.clone(),
             "errors": None if self.errors is None else self.errors.clone(),
@@ -256,7 +257,7 @@ class PBGA:
                 f"this engine's config says {self.config.population}"
             )
         if strict:
-            ours = dataclasses.asdict(self.config)
+            ours = plain_settings(self.config)
             for name, value in state["config"].items():
                 if ours.get(name) != value:
                     raise ValueError(

@@ -7,13 +7,23 @@ dynamic: each engine step evaluates on the memory as it is then.
 
 from __future__ import annotations
 
+import enum
 from typing import Any
 
 import torch
 
 from pbga_torch.core.checks import Integer, OneOf
 
-POLICIES = ("fifo", "diverse")
+
+class MemoryPolicy(enum.StrEnum):
+    """What a new pair replaces in a full memory (see :class:`ShortTermMemory`)."""
+
+    fifo = "fifo"
+    diverse = "diverse"
+
+
+#: The policies' names, for settings that still take plain strings.
+POLICIES = tuple(policy.value for policy in MemoryPolicy)
 #: Inputs closer than this in every entry are the same situation for ``"diverse"``.
 MATCH_TOLERANCE = 1e-6
 
@@ -41,7 +51,7 @@ class ShortTermMemory:
         capacity: int,
         n_inputs: int,
         n_outputs: int,
-        policy: str = "fifo",
+        policy: MemoryPolicy | str = MemoryPolicy.fifo,
         device: str | torch.device = "cpu",
         dtype: torch.dtype = torch.float32,
     ) -> None:
@@ -49,7 +59,7 @@ class ShortTermMemory:
             Integer(low=1).check(f"ShortTermMemory.{name}", value)
             for name, value in (("capacity", capacity), ("n_inputs", n_inputs), ("n_outputs", n_outputs))
         )
-        policy = OneOf(POLICIES).check("ShortTermMemory.policy", policy)
+        policy = OneOf(MemoryPolicy).check("ShortTermMemory.policy", policy)
         self.capacity = capacity
         self.n_inputs = n_inputs
         self.n_outputs = n_outputs
@@ -140,7 +150,7 @@ class ShortTermMemory:
             "capacity": self.capacity,
             "n_inputs": self.n_inputs,
             "n_outputs": self.n_outputs,
-            "policy": self.policy,
+            "policy": str(self.policy),
             "inputs": self._inputs.clone(),
             "targets": self._targets.clone(),
             "size": self._size,

@@ -11,16 +11,34 @@ Every value is scaled to [0, 1], the range of a PBGA unit (every unit is a sigmo
 
 from __future__ import annotations
 
+import enum
 import math
 from dataclasses import dataclass
 from pathlib import Path
 
 import torch
 
-from pbga_torch.core.checks import Each, Flag, Integer, Interval, MappingOf, OneOf, Real, Text, check_settings, setting
+from pbga_torch.core.checks import (
+    Each,
+    Flag,
+    Integer,
+    Interval,
+    MappingOf,
+    OnBadData,
+    OneOf,
+    Real,
+    Text,
+    check_settings,
+    setting,
+)
 
-REDUCTIONS = ("min", "mean")
-BAD_ROWS = ("error", "skip")
+
+class Reduction(enum.StrEnum):
+    """How a virtual sensor combines its columns."""
+
+    min = "min"  #: the nearest obstacle of a sonar sector
+    mean = "mean"
+
 
 #: The command -> (linear m/s, angular rad/s, positive = to the left) map used when the
 #: config gives none. The logs hold labels, not speeds; these are nominal speeds of a
@@ -62,7 +80,7 @@ class StreamConfig:
     sensors: dict[str, list[int]] = setting(
         rule=MappingOf(Each(Integer(low=0))), factory=lambda: {"front": [0], "left": [1], "right": [2], "back": [3]}
     )
-    reduce: str = setting("min", OneOf(REDUCTIONS))
+    reduce: Reduction = setting(Reduction.min, OneOf(Reduction))
     label_column: int = setting(-1, Integer())
     header: bool = setting(False, Flag())
     commands: dict[str, list[float]] = setting(
@@ -71,7 +89,7 @@ class StreamConfig:
     sensor_range: tuple[float, float] = setting((0.0, 5.0), Interval())
     linear_range: tuple[float, float] = setting((-0.5, 0.5), Interval())
     angular_range: tuple[float, float] = setting((-1.0, 1.0), Interval())
-    bad_rows: str = setting("error", OneOf(BAD_ROWS))
+    bad_rows: OnBadData = setting(OnBadData.error, OneOf(OnBadData))
 
     def __post_init__(self) -> None:
         check_settings(self)

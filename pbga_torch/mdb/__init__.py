@@ -4,12 +4,11 @@ its evaluation (:mod:`~pbga_torch.mdb.evaluation`)."""
 
 from pbga_torch.mdb.body import Body, Robot, Satisfaction, Transition, action_to_unit, unit_to_action
 from pbga_torch.mdb.brain import MDB, Evolution, Iteration, Strategy, unit_actions
-from pbga_torch.mdb.config import SCORERS, MDBConfig
+from pbga_torch.mdb.config import MDBConfig, Scorer
 from pbga_torch.mdb.evaluation import Evaluation, Trace, evaluate, trace
 
 __all__ = [
     "MDB",
-    "SCORERS",
     "Body",
     "Evaluation",
     "Evolution",
@@ -17,6 +16,7 @@ __all__ = [
     "MDBConfig",
     "Robot",
     "Satisfaction",
+    "Scorer",
     "Strategy",
     "Trace",
     "Transition",

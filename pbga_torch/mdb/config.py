@@ -2,13 +2,18 @@
 
 from __future__ import annotations
 
+import enum
 from dataclasses import dataclass
 
-from pbga_torch.core.checks import PROBABILITY, WIDTHS, Integer, OneOf, Real, check_settings, setting
-from pbga_torch.core.memory import POLICIES
+from pbga_torch.core.checks import PROBABILITY, WIDTHS, Integer, OnBadData, OneOf, Real, check_settings, setting
+from pbga_torch.core.memory import MemoryPolicy
 
-#: What scores the predicted perceptions of a candidate strategy.
-SCORERS = ("satisfaction", "internal_model")
+
+class Scorer(enum.StrEnum):
+    """What scores the predicted perceptions of a candidate strategy."""
+
+    satisfaction = "satisfaction"  #: the robot's satisfaction function
+    internal_model = "internal_model"  #: the evolved internal model
 
 
 @dataclass(frozen=True)
@@ -48,17 +53,17 @@ class MDBConfig:
     generations_per_iteration: int = setting(2, Integer(low=1))
     hidden: tuple[int, ...] = setting((8, 8), WIDTHS)
     memory_capacity: int = setting(200, Integer(low=1))
-    memory_policy: str = setting("fifo", OneOf(POLICIES))
+    memory_policy: MemoryPolicy = setting(MemoryPolicy.fifo, OneOf(MemoryPolicy))
     horizon: int = setting(16, Integer(low=1))
     start_perceptions: int = setting(16, Integer(low=1))
-    scorer: str = setting("satisfaction", OneOf(SCORERS))
+    scorer: Scorer = setting(Scorer.satisfaction, OneOf(Scorer))
     exploration: float = setting(0.5, PROBABILITY)
     exploration_decay: float = setting(0.98, Real(0.0, 1.0))
     evaluation_every: int = setting(100, Integer(low=1))
     evaluation_episodes: int = setting(20, Integer(low=1))
     evaluation_steps: int = setting(100, Integer(low=1))
     trace_steps: int = setting(200, Integer(low=2))
-    bad_readings: str = setting("skip", OneOf(("skip", "error")))
+    bad_readings: OnBadData = setting(OnBadData.skip, OneOf(OnBadData))
 
     def __post_init__(self) -> None:
         check_settings(self)

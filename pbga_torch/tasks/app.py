@@ -103,6 +103,8 @@ class SweepCheck(Callback):
                 check_settings_of(job)
             except (ConfigError, ConfigCompositionException) as error:
                 message = str(error).splitlines()[0]
+                if error.__cause__ is not None:  # Hydra's "Error merging override ..." says what only in its cause
+                    message += ": " + str(error.__cause__).splitlines()[0]
                 print(f"pbga: error: in the sweep job {' '.join(job)}: {message}; no job was run", file=sys.stderr)
                 raise SystemExit(2) from None
         log.info("the %d jobs of the sweep have valid settings", len(jobs))
@@ -181,7 +183,7 @@ def main(cfg: DictConfig) -> None:
         if cfg.get("resume") is not None:
             cfg, checkpoint = resumed_config(cfg)
         settings = task.settings(cfg)
-        purge_step = None if checkpoint is None else checkpoint["brain"]["iterations"] + 1
+        purge_step = None if checkpoint is None else checkpoint["step"] + 1
         logger = open_logger(cfg, output_dir, purge_step)
     except ConfigError as error:
         # A bad setting is the user's to mend: its message, not a traceback, and no run

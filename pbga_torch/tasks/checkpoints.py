@@ -38,8 +38,9 @@ def checkpoint_paths(run_dir: Path) -> list[Path]:
 
 
 def save_checkpoint(run_dir: Path, iteration: int, state: dict[str, Any], keep: int) -> Path:
-    """Write ``state`` as the checkpoint of ``iteration``, then delete all but the newest
-    ``keep`` checkpoints; returns its path."""
+    """Write ``state`` as the checkpoint of ``iteration`` (stored with it as ``"step"``, the
+    step a resumed run's TensorBoard curves continue after), then delete all but the
+    newest ``keep`` checkpoints; returns its path."""
     keep = Integer(low=1).check("checkpoint.keep", keep)
     folder = Path(run_dir) / FOLDER
     folder.mkdir(parents=True, exist_ok=True)
@@ -47,7 +48,7 @@ def save_checkpoint(run_dir: Path, iteration: int, state: dict[str, Any], keep: 
     descriptor, temporary = tempfile.mkstemp(dir=folder, prefix=".writing_", suffix=SUFFIX)
     try:
         with os.fdopen(descriptor, "wb") as file:
-            torch.save(state, file)
+            torch.save({**state, "step": iteration}, file)
             file.flush()
             os.fsync(file.fileno())
         os.replace(temporary, path)

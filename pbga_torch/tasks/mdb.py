@@ -171,7 +171,11 @@ def settings(cfg: DictConfig) -> MDBSettings:
         checked(MDBConfig, cfg.mdb, "mdb"),
         checked(PBGAConfig, cfg.pbga, "pbga"),
         checked(CheckpointConfig, cfg.checkpoint, "checkpoint"),
-        {key: value for key, value in OmegaConf.to_container(cfg, resolve=True).items() if key != "resume"},
+        {
+            key: value
+            for key, value in OmegaConf.to_container(cfg, resolve=True, enum_to_str=True).items()
+            if key != "resume"
+        },
     )
 
 

@@ -23,7 +23,7 @@ from omegaconf import DictConfig, OmegaConf
 from pbga_torch.core.checks import Integer, OneOf, Text, check_settings, setting
 from pbga_torch.core.config import PBGAConfig
 from pbga_torch.mdb.config import MDBConfig
-from pbga_torch.tracking.progress import MODES
+from pbga_torch.tracking.progress import ProgressMode
 
 #: The top-level keys every task reads; a task adds its own groups (``GROUPS``).
 SHARED_KEYS = ("pbga", "logger", "task", "seed", "device", "threads", "progress", "progress_every")
@@ -50,7 +50,7 @@ class RunConfig:
     seed: int = setting(0, Integer(low=0))
     device: str = setting("cpu", Text())
     threads: int = setting(1, Integer(low=1))
-    progress: str = setting("auto", OneOf(MODES))
+    progress: ProgressMode = setting(ProgressMode.auto, OneOf(ProgressMode))
     progress_every: int = setting(20, Integer(low=1))
 
     def __post_init__(self) -> None:

@@ -7,6 +7,7 @@ last), with the same text the bar shows.
 
 from __future__ import annotations
 
+import enum
 import logging
 import sys
 import time
@@ -16,8 +17,15 @@ from tqdm import tqdm
 
 from pbga_torch.core.checks import Integer, OneOf
 
-#: ``auto``: a bar on a terminal, log lines otherwise; ``bar``; ``log``; ``none``.
-MODES = ("auto", "bar", "log", "none")
+
+class ProgressMode(enum.StrEnum):
+    """How a run shows its progress."""
+
+    auto = "auto"  #: a bar on a terminal, log lines otherwise
+    bar = "bar"
+    log = "log"
+    none = "none"
+
 
 log = logging.getLogger("pbga_torch.progress")
 
@@ -28,15 +36,20 @@ class Progress:
     Args:
         total: steps of the run.
         description: what is counted, e.g. ``"MDB hermes"``.
-        mode: one of :data:`MODES`.
+        mode: a :class:`ProgressMode` or its name.
         every: with log lines, one every this many steps (>= 1).
         stream: the terminal that ``auto`` looks at.
     """
 
     def __init__(
-        self, total: int, description: str, mode: str = "auto", every: int = 10, stream: TextIO | None = None
+        self,
+        total: int,
+        description: str,
+        mode: ProgressMode | str = ProgressMode.auto,
+        every: int = 10,
+        stream: TextIO | None = None,
     ) -> None:
-        mode = OneOf(MODES).check("progress", mode)
+        mode = OneOf(ProgressMode).check("progress", mode)
         self.every = Integer(low=1).check("progress_every", every)
         stream = sys.stderr if stream is None else stream
         if mode == "auto":

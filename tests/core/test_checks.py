@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import io
 from dataclasses import dataclass
 
 import numpy as np
 import pytest
+import torch
 
 from pbga_torch.core.checks import (
     PROBABILITY,
@@ -19,8 +21,11 @@ from pbga_torch.core.checks import (
     OneOf,
     Real,
     check_settings,
+    plain_settings,
     setting,
 )
+from pbga_torch.core.config import PBGAConfig
+from pbga_torch.core.memory import MemoryPolicy
 
 
 @pytest.mark.parametrize(
@@ -32,6 +37,8 @@ from pbga_torch.core.checks import (
         (Real(0.0, low_open=True), 2, 2.0),
         (PROBABILITY, 1, 1.0),
         (OneOf(("fifo", "diverse")), "fifo", "fifo"),
+        (OneOf(MemoryPolicy), "diverse", MemoryPolicy.diverse),
+        (OneOf(MemoryPolicy), MemoryPolicy.fifo, MemoryPolicy.fifo),
         (Flag(), False, False),
         (WIDTHS, [8, 4], (8, 4)),
         (Interval(), [0, 5], (0.0, 5.0)),
@@ -57,6 +64,8 @@ def test_a_rule_accepts_and_converts(rule, value, expected):
         (PROBABILITY, "0.5", "x must be a probability in [0, 1], got '0.5'"),
         (OneOf(("fifo", "diverse")), "lifo", "x must be one of ['fifo', 'diverse'], got 'lifo'"),
         (OneOf((True, False)), 1, "x must be one of [True, False], got 1"),
+        (OneOf(MemoryPolicy), "lifo", "x must be one of ['fifo', 'diverse'], got 'lifo'"),
+        (OneOf(MemoryPolicy), 0, "x must be one of ['fifo', 'diverse'], got 0"),
         (Flag(), "yes", "x must be true or false, got 'yes'"),
         (WIDTHS, [], "x must be a list of at least 1 items, each an integer >= 1, got []"),
         (WIDTHS, "88", "x must be a list of at least 1 items, each an integer >= 1, got '88'"),
@@ -90,3 +99,12 @@ def test_check_settings_checks_every_field_with_a_rule_and_stores_the_canonical_
     with pytest.raises(ValueError, match=r"^Settings\.size must be an integer >= 1, got 0$"):
         Settings(size=0)
     assert Settings(name=3).name == 3  # a field without a rule is left as it is
+
+
+def test_plain_settings_give_choices_as_strings_for_weights_only_files():
+    plain = plain_settings(PBGAConfig(dtype="float64"))
+    assert plain["dtype"] == "float64" and type(plain["dtype"]) is str
+    buffer = io.BytesIO()
+    torch.save(plain, buffer)
+    buffer.seek(0)
+    assert torch.load(buffer, weights_only=True) == plain

@@ -113,7 +113,7 @@ def test_a_missing_log_names_the_setting_and_where_it_looked(tmp_path, monkeypat
     ("settings", "message"),
     [
         ({"reduce": "median"}, r"^StreamConfig.reduce must be one of \['min', 'mean'\]"),
-        ({"bad_rows": "ignore"}, r"^StreamConfig.bad_rows must be one of \['error', 'skip'\]"),
+        ({"bad_rows": "ignore"}, r"^StreamConfig.bad_rows must be one of \['skip', 'error'\]"),
         ({"sensors": {"front": [-1]}}, r"^StreamConfig.sensors.front\[0\] must be an integer >= 0, got -1"),
         ({"sensors": {}}, r"^StreamConfig.sensors must be a mapping of names to values"),
         ({"sensor_range": [5.0, 0.0]}, r"^StreamConfig.sensor_range must be \[low, high\] with low < high"),

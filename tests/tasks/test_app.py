@@ -13,11 +13,15 @@ import onnxruntime
 import pytest
 import torch
 from hydra import compose, initialize_config_module
+from hydra.errors import ConfigCompositionException
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
+from pbga_torch.core.config import DType
+from pbga_torch.mdb.config import Scorer
 from pbga_torch.tasks import mdb
 from pbga_torch.tasks.app import compose_config, task_module
 from pbga_torch.tasks.settings import ConfigError, run_config
+from pbga_torch.tracking.progress import ProgressMode
 
 #: settings that make a run take seconds
 TINY = [
@@ -75,7 +79,6 @@ def test_the_pioneer_reads_its_speeds_back_and_keeps_its_wall_distance():
         ("pbga.mutation_rate=2.0", r"pbga\.mutation_rate must be a probability in \[0, 1\], got 2\.0"),
         ("pbga.population=1", r"pbga\.population must be an integer >= 2"),
         ("mdb.iterations=0", r"mdb\.iterations must be an integer >= 1, got 0"),
-        ("mdb.scorer=oracle", r"mdb\.scorer must be one of"),
         ("+mdb.speed=3", r"mdb\.speed is not a setting"),
         ("+speed=3", r"speed is not read by task mdb"),
         ("robot.perception=pbga_torch.envs.hermes.NOWHERE", r"robot\.perception must be a dotted path"),
@@ -87,6 +90,29 @@ def test_a_bad_value_stops_with_an_error_naming_the_key(override, message):
     cfg = composed(override)
     with pytest.raises(ConfigError, match=message):
         task_module(cfg).settings(cfg)
+
+
+@pytest.mark.parametrize(
+    ("override", "message"),
+    [
+        ("mdb.scorer=oracle", r"Invalid value 'oracle', expected one of \[satisfaction, internal_model\]"),
+        ("pbga.dtype=float16", r"Invalid value 'float16', expected one of \[float32, float64\]"),
+        ("mdb.memory_policy=lru", r"Invalid value 'lru', expected one of \[fifo, diverse\]"),
+        ("mdb.iterations=many", r"Value 'many' of type 'str' could not be converted to Integer"),
+    ],
+)
+def test_a_wrong_type_or_choice_stops_the_composition(override, message):
+    """Choices are enums and numbers typed in the schemas, so Hydra refuses them while it
+    composes, before any task code runs."""
+    with pytest.raises(ConfigCompositionException) as caught:
+        composed(override)
+    assert re.search(message, str(caught.value.__cause__))
+
+
+def test_a_choice_is_an_enum_member_given_as_its_name():
+    settings = mdb.settings(composed("mdb.scorer=internal_model", "pbga.dtype=float64", "progress=log"))
+    assert settings.mdb.scorer is Scorer.internal_model and settings.pbga.dtype is DType.float64
+    assert settings.run.progress is ProgressMode.log and settings.pbga.torch_dtype == torch.float64
 
 
 def test_a_refused_env_argument_names_the_key():
@@ -248,6 +274,17 @@ def test_the_replay_runs_from_the_command_line_into_its_own_folder(tmp_path):
 
 
 @pytest.mark.slow
+def test_a_sweep_with_one_bad_choice_fails_at_composition_before_any_job_runs(tmp_path):
+    command = [str(PBGA), "-m", "mdb.scorer=satisfaction,oracle", *TINY[1:], f"hydra.sweep.dir={tmp_path / 'sweep'}"]
+    result = subprocess.run(command, capture_output=True, text=True, timeout=120)
+    assert result.returncode == 2
+    assert result.stderr.strip().splitlines()[-1] == (
+        "pbga: error: in the sweep job mdb.scorer=oracle pbga.population=30: Error merging override "
+        "mdb.scorer=oracle: Invalid value 'oracle', expected one of [satisfaction, internal_model]; no job was run"
+    )
+    assert not (tmp_path / "sweep").exists()
+
+
 def test_a_sweep_with_one_bad_value_fails_before_any_job_runs(tmp_path):
     command = [str(PBGA), "-m", "seed=0,1", "mdb.iterations=3,0", *TINY[1:], f"hydra.sweep.dir={tmp_path / 'sweep'}"]
     result = subprocess.run(command, capture_output=True, text=True, timeout=120)
