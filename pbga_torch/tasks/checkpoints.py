@@ -23,6 +23,8 @@ log = logging.getLogger(__name__)
 
 FOLDER = "checkpoints"
 PREFIX, SUFFIX = "iteration_", ".pt"
+#: The start of a checkpoint's name while it is written.
+TEMPORARY = ".writing_"
 
 
 class CheckpointError(ValueError):
@@ -40,12 +42,12 @@ def checkpoint_paths(run_dir: Path) -> list[Path]:
 def save_checkpoint(run_dir: Path, iteration: int, state: dict[str, Any], keep: int) -> Path:
     """Write ``state`` as the checkpoint of ``iteration`` (stored with it as ``"step"``, the
     step a resumed run's TensorBoard curves continue after), then delete all but the
-    newest ``keep`` checkpoints; returns its path."""
+    newest ``keep`` checkpoints and what a killed earlier write left; returns its path."""
     keep = Integer(low=1).check("checkpoint.keep", keep)
     folder = Path(run_dir) / FOLDER
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / f"{PREFIX}{iteration:07d}{SUFFIX}"
-    descriptor, temporary = tempfile.mkstemp(dir=folder, prefix=".writing_", suffix=SUFFIX)
+    descriptor, temporary = tempfile.mkstemp(dir=folder, prefix=TEMPORARY, suffix=SUFFIX)
     try:
         with os.fdopen(descriptor, "wb") as file:
             torch.save({**state, "step": iteration}, file)
@@ -58,6 +60,8 @@ def save_checkpoint(run_dir: Path, iteration: int, state: dict[str, Any], keep: 
     _fsync_folder(folder)
     for old in checkpoint_paths(run_dir)[:-keep]:
         old.unlink(missing_ok=True)
+    for leftover in folder.glob(f"{TEMPORARY}*"):  # of a write that was killed
+        leftover.unlink(missing_ok=True)
     return path
 
 
