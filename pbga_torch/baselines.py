@@ -1,7 +1,9 @@
 """The learners that the studies set beside PBGA, and the interface they share with it.
 
 Every learner sees the same :class:`~pbga_torch.core.memory.ShortTermMemory` and answers two
-calls: ``learn(memory)`` after each new pair and ``predict(inputs)``. Compute is equated
+calls: ``learn(memory)`` after each new pair and ``predict(inputs)``; ``state_dict()`` and
+``load_state_dict()`` save and restore all it has learnt, so that a replay resumed from a
+checkpoint predicts and learns as the uninterrupted one. Compute is equated
 in forward-pass sample-evaluations: one PBGA generation costs ``P * len(memory)`` of them
 (every individual on every stored pair), and one full-batch Adam step costs about
 :data:`ADAM_STEP_COST` ``* len(memory)`` (the forward pass, and a backward pass of about
@@ -10,8 +12,9 @@ twice its cost), so the Adam MLP gets ``P * generations / ADAM_STEP_COST`` steps
 
 from __future__ import annotations
 
+import copy
 import dataclasses
-from typing import Protocol
+from typing import Any, Protocol
 
 import torch
 from torch import nn
@@ -35,6 +38,12 @@ class Learner(Protocol):
     def predict(self, inputs: torch.Tensor) -> torch.Tensor:
         """``inputs [B, n_inputs] -> [B, n_outputs]``."""
 
+    def state_dict(self) -> dict[str, Any]:
+        """All the learner has learnt (tensors and plain values, for ``torch.save``)."""
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore a state from :meth:`state_dict` of a learner built the same way."""
+
 
 class Persistence:
     """Next perception = current perception: the first ``n_outputs`` inputs, unchanged.
@@ -51,6 +60,13 @@ class Persistence:
 
     def predict(self, inputs: torch.Tensor) -> torch.Tensor:
         return inputs[:, : self.n_outputs]
+
+    def state_dict(self) -> dict[str, Any]:
+        """Nothing learnt."""
+        return {}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Nothing to restore."""
 
 
 class LeastSquares:
@@ -75,6 +91,13 @@ class LeastSquares:
             raise RuntimeError("predict() needs learn() first")
         return (_with_bias(inputs.double()) @ self.coefficients).clamp(0.0, 1.0).to(inputs.dtype)
 
+    def state_dict(self) -> dict[str, Any]:
+        """The last fit, which :meth:`predict` uses until the next :meth:`learn`."""
+        return {"coefficients": None if self.coefficients is None else self.coefficients.clone()}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.coefficients = state["coefficients"]
+
 
 class AdamMLP:
     """A dense network of the PBGA's maximum architecture (every unit a sigmoid, as in
@@ -84,7 +107,8 @@ class AdamMLP:
         arch: the maximum architecture of the PBGA it is compared with.
         steps_per_learn: Adam steps per ``learn`` call (see :func:`equal_compute_steps`).
         learning_rate: Adam's step size.
-        generator: for the initial weights; the network lives on its device.
+        generator: for the initial weights; the network lives on its device. Training
+            draws nothing random, so the weights and Adam's moments are the whole state.
     """
 
     def __init__(
@@ -114,6 +138,16 @@ class AdamMLP:
         with torch.no_grad():
             return self.network(inputs)
 
+    def state_dict(self) -> dict[str, Any]:
+        """The network's weights and the optimizer's state (step counts and moments), copied:
+        both modules hand out their live tensors, which the next :meth:`learn` changes."""
+        return copy.deepcopy({"network": self.network.state_dict(), "optimizer": self.optimizer.state_dict()})
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.network.load_state_dict(state["network"])
+        # Adam would keep the given moment tensors and update them in place.
+        self.optimizer.load_state_dict(copy.deepcopy(state["optimizer"]))
+
 
 class EvolvedLearner:
     """A PBGA engine as a learner: ``generations`` steps on the memory per ``learn``,
@@ -139,6 +173,15 @@ class EvolvedLearner:
             raise RuntimeError("predict() needs learn() first")
         with torch.no_grad():
             return self.model(inputs.to(self.engine.population.genes.dtype)).to(inputs.dtype)
+
+    def state_dict(self) -> dict[str, Any]:
+        """The engine's state (:meth:`~pbga_torch.core.engine.PBGA.state_dict`: population,
+        errors, generation, its generator); the world model is assembled from it again."""
+        return {"engine": self.engine.state_dict()}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.engine.load_state_dict(state["engine"])
+        self.model = None if self.engine.errors is None else self.engine.world_model()
 
 
 def fixed_topology_config(config: PBGAConfig) -> PBGAConfig:

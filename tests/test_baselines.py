@@ -3,6 +3,9 @@ learner and the fixed-topology GA."""
 
 from __future__ import annotations
 
+import copy
+from typing import Any
+
 import pytest
 import torch
 
@@ -93,3 +96,44 @@ def test_the_evolved_learner_steps_its_engine_and_predicts_with_the_world_model(
     learner.learn(memory_of(x, y))
     assert engine.generation == 4
     assert torch.allclose(learner.predict(x), engine.world_model()(x))
+
+
+def learner(name: str, seed: int) -> baselines.Learner:
+    if name == "persistence":
+        return baselines.Persistence(4)
+    if name == "least_squares":
+        return baselines.LeastSquares(4)
+    if name == "adam_mlp":
+        return baselines.AdamMLP(ARCH, 20, 0.01, torch.Generator().manual_seed(seed))
+    return baselines.EvolvedLearner(pb.PBGA(ARCH, pb.PBGAConfig(population=20), seed=seed), generations=2)
+
+
+@pytest.mark.parametrize("name", ["persistence", "least_squares", "adam_mlp", "pbga"])
+def test_a_learner_restored_from_its_state_dict_goes_on_as_the_one_saved(name):
+    """Saved after one memory, restored into a learner built another way (other seed),
+    it predicts and then learns from a second memory exactly as the saved one; the saved
+    state is a snapshot that neither learner's learning changes."""
+    x, y = smooth_pairs(32)
+    first, second = memory_of(x[:16], y[:16]), memory_of(x, y)
+    saved = learner(name, seed=0)
+    saved.learn(first)
+    state = saved.state_dict()
+    snapshot = copy.deepcopy(state)
+    restored = learner(name, seed=1)
+    restored.load_state_dict(state)
+    assert torch.equal(restored.predict(x), saved.predict(x))
+    saved.learn(second)
+    restored.learn(second)
+    assert torch.equal(restored.predict(x), saved.predict(x))
+    assert equal_states(state, snapshot)
+
+
+def equal_states(a: Any, b: Any) -> bool:
+    """Nested state dicts equal, tensors by value."""
+    if isinstance(a, torch.Tensor):
+        return isinstance(b, torch.Tensor) and torch.equal(a, b)
+    if isinstance(a, dict):
+        return isinstance(b, dict) and a.keys() == b.keys() and all(equal_states(a[k], b[k]) for k in a)
+    if isinstance(a, (list, tuple)):
+        return type(a) is type(b) and len(a) == len(b) and all(equal_states(x, y) for x, y in zip(a, b))
+    return a == b

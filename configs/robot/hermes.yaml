@@ -16,5 +16,12 @@ satisfaction:
   _target_: pbga_torch.envs.hermes.satisfaction
   _partial_: true
 success: reached
+success_share: null
 # The angle wraps around (0 and 1 are both straight behind).
 circular: pbga_torch.envs.hermes.ANGLE
+# Baselines on the same evaluation episodes: walking straight, and a hand-written
+# controller that turns towards the objective and away from what the IR sensors see.
+straight: [0.0]
+hand_controller:
+  _target_: pbga_torch.envs.hermes.hand_controller
+  _partial_: true

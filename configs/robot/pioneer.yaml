@@ -18,5 +18,15 @@ satisfaction:
   _partial_: true
   wall_distance: ${robot.env_kwargs.wall_distance}
   side: ${robot.env_kwargs.follow_side}
-success: null
+# Success: no collision, and the followed wall in range on 75% of the steps.
+success: wall_in_range
+success_share: 0.75
 circular: null
+# Baselines on the same evaluation episodes: full speed ahead without turning, and a
+# hand-written wall follower.
+straight: [1.0, 0.0]
+hand_controller:
+  _target_: pbga_torch.envs.pioneer.hand_controller
+  _partial_: true
+  wall_distance: ${robot.env_kwargs.wall_distance}
+  side: ${robot.env_kwargs.follow_side}

@@ -51,3 +51,15 @@ task:
   mlp_steps_per_pair: null
   last_fraction: 0.25
   plot_pairs: 150
+
+# Checkpoints of the whole replay (learners, memory, predictions so far), in
+# <run folder>/checkpoints/, named by the index of their last pair.
+checkpoint:
+  # Every this many pairs (100: about 5 s of the default run here, ~11 over the whole
+  # log), after the last pair, and when the run is stopped (Ctrl-C, SIGTERM).
+  every: 100
+  # The newest checkpoints kept.
+  keep: 2
+# A run folder: continue it from its newest intact checkpoint, with the settings stored
+# there, into the same folder (`pbga resume=outputs/replay/wall-following/<time>`).
+resume: null

@@ -19,9 +19,11 @@ Observation: ``Box(0, 1, (8,), float32)``
 
 Distance and angle come from a virtual sensor with Gaussian noise
 (``distance_noise`` m, ``angle_noise`` rad standard deviations); ``info`` holds the
-noise-free ``distance`` (m), ``angle`` (rad in [-pi, pi), positive to the left) and
-``reached`` (distance within ``reach_radius``). The episode terminates when the
-objective is reached and truncates after ``max_steps`` steps. The reward is
+noise-free ``distance`` (m), ``angle`` (rad in [-pi, pi), positive to the left),
+``reached`` (distance within ``reach_radius``) and ``collision`` (a robot geom, leg or
+foot or torso, touching a wall or an obstacle). The episode terminates when the
+objective is reached or, with ``terminate_on_collision``, when the robot touches a
+wall or an obstacle, and truncates after ``max_steps`` steps. The reward is
 :func:`satisfaction`.
 
 For the Multilevel Darwinist Brain: the world model maps
@@ -37,7 +39,7 @@ import gymnasium as gym
 import numpy as np
 from numpy.typing import ArrayLike
 
-from pbga_torch.core.checks import Real
+from pbga_torch.core.checks import Flag, Real
 from pbga_torch.envs.mujoco_model import RobotEnv, rangefinder_distances, unit_interval, wrap_angle
 
 __all__ = [
@@ -48,6 +50,7 @@ __all__ = [
     "LEGS",
     "WORLD_MODEL_PERCEPTION",
     "HermesEnv",
+    "hand_controller",
     "satisfaction",
     "tripod_gait",
     "world_model_perception",
@@ -107,6 +110,28 @@ def satisfaction(obs: ArrayLike) -> ArrayLike:
     return (1 - obs[..., DISTANCE]) * (0.5 + 0.5 * facing)
 
 
+def hand_controller(observation: np.ndarray) -> np.ndarray:
+    """A reactive rule, no learning: the turn ``[1]`` (float64) for one observation ``[8]``.
+
+    With proximity p = sqrt(1 - IR reading) per leg (0: nothing within range, 1: touching;
+    the square root reacts early), a side's proximity the largest of its front and middle
+    legs', and front the largest of the two front legs':
+
+    - towards: the objective's angle / 45 degrees, clipped to [-1, 1], times 1 minus the
+      proximity of the side it turns to (no turning into what is beside the robot);
+    - away: +1 (left) if the right side is the closer one, -1 if the left one is (the
+      objective's side on a tie);
+    - turn = (1 - front) towards + front away, so what is ahead wins the closer it is.
+    """
+    angle = 2 * np.pi * float(observation[ANGLE]) - np.pi
+    fl, ml, _, fr, mr, _ = np.sqrt(1.0 - np.asarray(observation[IR_SENSORS], dtype=np.float64))  # LEGS order
+    left, right, front = max(fl, ml), max(fr, mr), max(fl, fr)
+    towards = np.clip(angle / (np.pi / 4), -1.0, 1.0)
+    towards *= 1 - (left if towards > 0 else right)
+    away = np.sign(right - left) or np.sign(angle) or 1.0
+    return np.array([(1 - front) * towards + front * away])
+
+
 class HermesEnv(RobotEnv):
     """Hermes II hexapod in a walled arena with three box obstacles and a beacon.
 
@@ -116,6 +141,8 @@ class HermesEnv(RobotEnv):
         angle_noise: standard deviation (rad) of the angle reading, in [0, pi].
         reach_radius: distance (m) from the torso centre to the beacon that counts
             as reaching it, in (0, 1].
+        terminate_on_collision: end the episode when the robot touches a wall or an
+            obstacle.
     """
 
     def __init__(
@@ -125,12 +152,14 @@ class HermesEnv(RobotEnv):
         distance_noise: float = 0.0,
         angle_noise: float = 0.0,
         reach_radius: float = 0.2,
+        terminate_on_collision: bool = True,
         render_mode: str | None = None,
     ):
         super().__init__("hermes.xml", period, max_steps, render_mode)
         self.distance_noise = Real(0.0, 1.0).check("distance_noise", distance_noise)
         self.angle_noise = Real(0.0, np.pi).check("angle_noise", angle_noise)
         self.reach_radius = Real(0.0, 1.0, low_open=True).check("reach_radius", reach_radius)
+        self.terminate_on_collision = Flag().check("terminate_on_collision", terminate_on_collision)
 
         self.max_distance = float(2 * np.hypot(*self.sim.floor_half_size))
         self._ir = self.sim.sensor_indices([f"ir_{leg}" for leg in LEGS])
@@ -169,7 +198,8 @@ class HermesEnv(RobotEnv):
         self._steps += 1
         obs, info = self._observe()
         info["fault"] = self.physics_fault()
-        terminated = info["reached"] or info["fault"] is not None
+        collided = self.terminate_on_collision and info["collision"]
+        terminated = info["reached"] or collided or info["fault"] is not None
         return obs, float(satisfaction(obs)), terminated, self._steps >= self.max_steps, info
 
     def _sample_objective(self, x: float, y: float) -> tuple[float, float]:
@@ -194,4 +224,5 @@ class HermesEnv(RobotEnv):
                 ir / IR_MAX_RANGE,
             ]
         ).astype(np.float32)
-        return obs, {"distance": distance, "angle": angle, "reached": distance <= self.reach_radius}
+        reached = distance <= self.reach_radius
+        return obs, {"distance": distance, "angle": angle, "reached": reached, "collision": self.sim.touching_boxes()}

@@ -57,14 +57,28 @@ class RobotModel:
         mujoco.mj_forward(self.model, self.data)
 
     def simulate(self, controls: np.ndarray) -> None:
-        """Step once per row of ``controls`` (shape (n, nu)), then refresh the sensors.
+        """Step once per row of ``controls`` ``[n, nu]``, then :meth:`refresh_sensors`.
 
-        Sensors are off during the steps (their readings would be discarded) and
-        are computed once, for the final state, by ``mj_forward``.
+        Sensors are off during the steps (their readings would be discarded).
         """
+        ctrl = self.data.ctrl
         for row in controls:
-            self.data.ctrl[:] = row
+            ctrl[:] = row
             mujoco.mj_step(self.model, self.data)
+        self.refresh_sensors()
+
+    def hold(self, control: np.ndarray, steps: int) -> None:
+        """Step ``steps`` times with the constant ``control`` ``[nu]``, then :meth:`refresh_sensors`.
+
+        The same states as :meth:`simulate` with ``steps`` equal rows, bit for bit, with
+        the loop inside MuJoCo (one call, without the GIL).
+        """
+        self.data.ctrl[:] = control
+        mujoco.mj_step(self.model, self.data, steps)
+        self.refresh_sensors()
+
+    def refresh_sensors(self) -> None:
+        """Recompute everything derived from the current state, the sensors included."""
         self.model.opt.disableflags &= ~_SENSORS_OFF
         mujoco.mj_forward(self.model, self.data)
         self.model.opt.disableflags |= _SENSORS_OFF
@@ -181,9 +195,7 @@ class RobotEnv(gym.Env):
         self._warnings = int(state["warnings"])
         self.np_random.bit_generator.state = state["np_random"]
         self.set_extra_state(state)
-        self.sim.model.opt.disableflags &= ~_SENSORS_OFF
-        mujoco.mj_forward(self.sim.model, self.sim.data)
-        self.sim.model.opt.disableflags |= _SENSORS_OFF
+        self.sim.refresh_sensors()
 
     def extra_state(self) -> dict[str, Any]:
         """A subclass's own state for :meth:`get_state` (none here)."""
@@ -204,6 +216,6 @@ class RobotEnv(gym.Env):
     def settle(self, x: float, y: float, z: float, yaw: float, physics_steps: int) -> None:
         """Place the robot, let it settle with zero controls, and restart the step count."""
         self.sim.place(x, y, z, yaw)
-        self.sim.simulate(np.zeros((physics_steps, self.sim.model.nu)))
+        self.sim.hold(np.zeros(self.sim.model.nu), physics_steps)
         self._steps = 0
         self._warnings = sum(int(self.sim.data.warning[w].number) for w in _DIVERGENCE_WARNINGS)

@@ -21,7 +21,9 @@ Observation: ``Box(0, 1, (22,), float32)``; ranges are divided by
 
 Each sonar measures from its mount on the chassis edge. The episode terminates
 when the robot touches a wall (with ``terminate_on_collision``; ``info["collision"]``
-reports it either way) and truncates after ``max_steps`` steps. The reward is
+reports it either way) and truncates after ``max_steps`` steps. ``info["wall_in_range"]``
+says whether the followed wall is within :data:`WALL_BAND` of ``wall_distance`` (between
+0.25 and 0.75 m at the default 0.5 m: the wall term of the satisfaction is above 0.5). The reward is
 :meth:`PioneerEnv.satisfaction`.
 
 For the Multilevel Darwinist Brain: the world model maps
@@ -56,8 +58,10 @@ __all__ = [
     "SPEEDS",
     "VIRTUAL_SENSORS",
     "VIRTUAL_SENSOR_SONARS",
+    "WALL_BAND",
     "WORLD_MODEL_PERCEPTION",
     "PioneerEnv",
+    "hand_controller",
     "satisfaction",
     "world_model_perception",
 ]
@@ -82,6 +86,8 @@ _ROBOT_CLEARANCE = 0.4
 
 #: The side of the wall to follow.
 SIDES = OneOf(("right", "left"))
+#: ``info["wall_in_range"]``: the followed wall within this fraction of ``wall_distance``.
+WALL_BAND = 0.5
 
 
 def world_model_perception(obs: ArrayLike) -> ArrayLike:
@@ -107,6 +113,29 @@ def satisfaction(obs: ArrayLike, wall_distance: float = 0.5, side: str = "right"
     clear = np.clip(front_range / (2 * wall_distance), 0.0, 1.0)
     forward = np.clip(2 * obs[..., LINEAR_SPEED] - 1, 0.0, 1.0)
     return (wall + clear + forward) / 3
+
+
+def hand_controller(observation: np.ndarray, wall_distance: float = 0.5, side: str = "right") -> np.ndarray:
+    """A reactive wall follower, no learning: the action (linear, angular) ``[2]`` (float64)
+    for one observation ``[22]``, keeping the ``side`` wall at ``wall_distance`` m.
+
+    - follow: steer to bring the side virtual sensor's range d (m) to ``wall_distance``,
+      clip(2 (d - wall_distance) / wall_distance, -1, 1) of the angular speed that turns
+      towards the wall (away from it when negative); 0 while d > 2 wall_distance (no wall
+      to follow yet: drive straight until one is met);
+    - blocked: 0 while the front range (min of front-left, front-right) is at least
+      2 wall_distance, rising linearly to 1 at wall_distance / 2;
+    - linear = 1 - blocked and angular = (1 - blocked) follow + blocked (away from the
+      wall), so the robot slows down and turns in place when the front closes in.
+    """
+    side = SIDES.check("side", side)
+    obs = np.asarray(observation, dtype=np.float64)
+    towards_wall = -1.0 if side == "right" else 1.0  # the sign of an angular speed that turns to the wall
+    wall = obs[RIGHT if side == "right" else LEFT] * SONAR_MAX_RANGE
+    front = min(obs[FRONT_LEFT], obs[FRONT_RIGHT]) * SONAR_MAX_RANGE
+    follow = 0.0 if wall > 2 * wall_distance else np.clip(2 * (wall - wall_distance) / wall_distance, -1.0, 1.0)
+    blocked = np.clip((2 * wall_distance - front) / (1.5 * wall_distance), 0.0, 1.0)
+    return np.array([1 - blocked, towards_wall * ((1 - blocked) * follow - blocked)])
 
 
 class PioneerEnv(RobotEnv):
@@ -157,7 +186,7 @@ class PioneerEnv(RobotEnv):
         speed = linear * MAX_LINEAR_SPEED
         turn = angular * MAX_ANGULAR_SPEED * self.wheel_track / 2
         wheels = np.array([speed - turn, speed + turn]) / self.wheel_radius
-        self.sim.simulate(np.broadcast_to(wheels, (self.substeps, 2)))
+        self.sim.hold(wheels, self.substeps)
         self._steps += 1
         obs, info = self._observe()
         info["fault"] = self.physics_fault()
@@ -173,4 +202,6 @@ class PioneerEnv(RobotEnv):
             unit_interval(readings[self._yaw_rate], -MAX_ANGULAR_SPEED, MAX_ANGULAR_SPEED),
         ]
         obs = np.concatenate([virtual, sonars, speeds]).astype(np.float32)
-        return obs, {"collision": self.sim.touching_boxes()}
+        side_range = virtual[RIGHT if self.follow_side == "right" else LEFT] * SONAR_MAX_RANGE
+        in_range = abs(side_range - self.wall_distance) <= WALL_BAND * self.wall_distance
+        return obs, {"collision": self.sim.touching_boxes(), "wall_in_range": bool(in_range)}

@@ -5,15 +5,28 @@ its evaluation (:mod:`~pbga_torch.mdb.evaluation`)."""
 from pbga_torch.mdb.body import Body, Robot, Satisfaction, Transition, action_to_unit, unit_to_action
 from pbga_torch.mdb.brain import MDB, Evolution, Iteration, Strategy, unit_actions
 from pbga_torch.mdb.config import MDBConfig, Scorer
-from pbga_torch.mdb.evaluation import Evaluation, Trace, evaluate, trace
+from pbga_torch.mdb.evaluation import (
+    BASELINES,
+    Episode,
+    Evaluation,
+    Policy,
+    Trace,
+    baseline_policies,
+    evaluate,
+    greedy_policy,
+    trace,
+)
 
 __all__ = [
+    "BASELINES",
     "MDB",
     "Body",
+    "Episode",
     "Evaluation",
     "Evolution",
     "Iteration",
     "MDBConfig",
+    "Policy",
     "Robot",
     "Satisfaction",
     "Scorer",
@@ -21,7 +34,9 @@ __all__ = [
     "Trace",
     "Transition",
     "action_to_unit",
+    "baseline_policies",
     "evaluate",
+    "greedy_policy",
     "trace",
     "unit_actions",
     "unit_to_action",

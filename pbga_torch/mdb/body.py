@@ -14,6 +14,8 @@ import gymnasium as gym
 import numpy as np
 import torch
 
+from pbga_torch.core.checks import Real
+
 #: ``satisfaction(observations [..., obs_dim]) -> [...]`` in [0, 1] (numpy or torch in, array-like out).
 Satisfaction = Callable[[np.ndarray], np.ndarray]
 
@@ -38,7 +40,11 @@ class Body:
         satisfaction: the robot's satisfaction of an observation.
         action_feedback: observation indices that read the action back (Pioneer's
             measured speeds); a predicted observation holds the unit action there.
-        success: the ``info`` key that is true when the task is done (None: no such event).
+        success: the ``info`` key of the task's success (None: the task has none).
+        success_share: None: the key is an event, and the task is done when it happens
+            (Hermes reaching the objective). A share in (0, 1]: the key is a condition
+            that an episode must keep on at least that share of its steps, without a
+            collision (Pioneer keeping the followed wall in range).
         circular: perception indices whose values wrap around, 0 meeting 1 (Hermes's
             angle to the objective).
     """
@@ -49,6 +55,7 @@ class Body:
     action_feedback: tuple[int, ...] = ()
     success: str | None = None
     circular: tuple[int, ...] = ()
+    success_share: float | None = None
 
     def __post_init__(self) -> None:
         for name in ("perception", "action_feedback", "circular"):
@@ -58,6 +65,8 @@ class Body:
                 f"Body.action_feedback must name one observation index per action "
                 f"({self.n_actions}), got {list(self.action_feedback)}"
             )
+        if self.success_share is not None:
+            Real(0.0, 1.0, low_open=True).check("Body.success_share", self.success_share)
         if not set(self.circular) <= set(self.perception):
             raise ValueError(
                 f"Body.circular must be perception indices {list(self.perception)}, got {list(self.circular)}"
@@ -108,7 +117,10 @@ class Transition:
         next_perception: ``[n_p]`` after it.
         satisfaction: of the observation after it.
         episode_end: the episode terminated or was truncated after this step.
-        success: the body's success event happened at this step.
+        success: the body's success key was true at this step.
+        collision: the robot touched a wall or an obstacle (``info["collision"]``); its
+            satisfaction is then 0, whatever the observation says, so that a crash is an
+            experience the brain learns to avoid.
         fault: why the simulation failed at this step (``info["fault"]``), or None.
         bad_reading: what was wrong with the observation (NaN, inf, or outside the
             observation space), or None. A transition with either is not a pair to learn
@@ -121,6 +133,7 @@ class Transition:
     satisfaction: float
     episode_end: bool
     success: bool
+    collision: bool = False
     fault: str | None = None
     bad_reading: str | None = None
 
@@ -177,7 +190,8 @@ class Robot:
     def step(self, unit_action: np.ndarray) -> Transition:
         """Act for one interaction period with ``unit_action`` ``[n_actions]`` in [0, 1].
 
-        A simulator fault (``info["fault"]``) or a bad reading (:func:`bad_reading`) ends
+        A collision (``info["collision"]``) scores satisfaction 0. A simulator fault
+        (``info["fault"]``) or a bad reading (:func:`bad_reading`) ends
         the episode: the environment is reset and the transition says why, with a NaN
         satisfaction, so that nothing broken is learnt from it."""
         perception = self.perception
@@ -186,8 +200,9 @@ class Robot:
         reading = None if fault is not None else bad_reading(observation, self.env.observation_space)
         if fault is not None or reading is not None:
             self.observation, _ = self.env.reset()
-            return Transition(perception, unit_action, perception, float("nan"), True, False, fault, reading)
-        satisfaction = float(np.asarray(self.body.satisfaction(observation)))
+            return Transition(perception, unit_action, perception, float("nan"), True, False, False, fault, reading)
+        collision = bool(info.get("collision", False))
+        satisfaction = 0.0 if collision else float(np.asarray(self.body.satisfaction(observation)))
         success = bool(info.get(self.body.success, False)) if self.body.success else False
         self.observation = observation
         if terminated or truncated:
@@ -199,4 +214,5 @@ class Robot:
             satisfaction,
             terminated or truncated,
             success,
+            collision,
         )

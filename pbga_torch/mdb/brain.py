@@ -157,6 +157,8 @@ class MDB:
         #: transitions refused: simulator faults, and observations with bad readings
         self.faults = 0
         self.bad_readings = 0
+        #: collisions lived through (stored as pairs whose satisfaction is 0)
+        self.collisions = 0
 
     def state_dict(self) -> dict[str, Any]:
         """Everything to resume the brain exactly: the three engines (populations, errors,
@@ -173,6 +175,7 @@ class MDB:
             "iterations": self.iterations,
             "faults": self.faults,
             "bad_readings": self.bad_readings,
+            "collisions": self.collisions,
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -188,6 +191,7 @@ class MDB:
         self.strategy = None if individual is None else Strategy(self.strategies.population, individual)
         self.iterations = int(state["iterations"])
         self.faults, self.bad_readings = int(state["faults"]), int(state["bad_readings"])
+        self.collisions = int(state["collisions"])
 
     @property
     def exploration(self) -> float:
@@ -224,6 +228,7 @@ class MDB:
             self.bad_readings += 1
             log.warning("iteration %d: %s; episode reset, no pair stored", self.iterations + 1, transition.bad_reading)
             return
+        self.collisions += transition.collision
         action = transition.unit_action
         self.memory.add(
             torch.as_tensor(np.concatenate([transition.perception, action])),

@@ -38,8 +38,10 @@ class MDBConfig:
         exploration_decay: factor on that chance after every iteration, in [0, 1].
         evaluation_every: evaluate the current strategy on fresh episodes after the first
             iteration, every this many iterations and after the last (>= 1).
-        evaluation_episodes: episodes per evaluation (>= 1), the same start poses each time.
-        evaluation_steps: the step budget of an evaluation episode (>= 1).
+        evaluation_episodes: episodes per evaluation (>= 1), the same start poses each time
+            and for the baselines (:mod:`pbga_torch.mdb.evaluation`).
+        evaluation_steps: the steps every evaluation episode counts (>= 1): a collision
+            ends it as a failure whose remaining steps score 0.
         trace_steps: steps of the final trajectory on which the world model's predictions
             are compared with the simulated perceptions (>= 2).
         bad_readings: an observation with NaN, inf or out-of-range readings: ``"skip"``
@@ -59,8 +61,8 @@ class MDBConfig:
     scorer: Scorer = setting(Scorer.satisfaction, OneOf(Scorer))
     exploration: float = setting(0.5, PROBABILITY)
     exploration_decay: float = setting(0.98, Real(0.0, 1.0))
-    evaluation_every: int = setting(100, Integer(low=1))
-    evaluation_episodes: int = setting(20, Integer(low=1))
+    evaluation_every: int = setting(20, Integer(low=1))
+    evaluation_episodes: int = setting(50, Integer(low=1))
     evaluation_steps: int = setting(100, Integer(low=1))
     trace_steps: int = setting(200, Integer(low=2))
     bad_readings: OnBadData = setting(OnBadData.skip, OneOf(OnBadData))

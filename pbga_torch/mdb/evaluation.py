@@ -1,59 +1,199 @@
-"""The current strategy on fresh episodes (:func:`evaluate`) and the world model's
-predictions along a trajectory (:func:`trace`)."""
+"""Policies scored on fixed episodes (:func:`evaluate`), the baselines set beside the
+MDB's strategy (:func:`baseline_policies`), and the world model's predictions along a
+trajectory (:func:`trace`).
+
+An evaluation episode always counts ``max_steps`` interaction periods, so that no policy
+gains by ending its episodes early:
+
+- every step scores the satisfaction reached after it;
+- a collision (``info["collision"]``) scores 0 (see :meth:`Robot.step`), ends the episode
+  as a failure, and its remaining steps score 0;
+- a simulator fault or a bad reading ends the episode the same way, and is counted apart;
+- reaching the objective (a success event, ``Body.success_share`` None) ends the episode
+  as a success, and its remaining steps score the satisfaction at the objective;
+- with ``Body.success_share``, success is completing all ``max_steps`` steps without a
+  collision and with the success key true on at least that share of them (Pioneer: the
+  followed wall in range).
+
+Episode k of every evaluation starts from ``env.reset(seed=seed + k)``, so the MDB at
+every iteration and every baseline meet the same start poses and objectives.
+"""
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import gymnasium as gym
 import numpy as np
 import torch
 
-from pbga_torch.mdb.body import Robot
+from pbga_torch.mdb.body import Body, Robot, action_to_unit
 from pbga_torch.mdb.brain import MDB
+
+#: ``observation [obs_dim] -> unit action [n_actions]`` in [0, 1].
+Policy = Callable[[np.ndarray], np.ndarray]
+#: ``episode index -> the policy that plays it`` (a fresh one per episode, so that a
+#: policy with state, such as a seeded random one, plays each episode the same way).
+PolicyFactory = Callable[[int], Policy]
+#: The baselines every evaluation is set beside, in report order.
+BASELINES = ("random", "straight", "hand_controller")
+#: Two-sided normal quantile of the 95% intervals.
+Z95 = 1.959963984540054
+#: Resamples of the bootstrap interval of the mean satisfaction (fixed generator).
+BOOTSTRAP_RESAMPLES = 2000
+
+
+@dataclass(frozen=True)
+class Episode:
+    """One evaluation episode.
+
+    Attributes:
+        success: the episode succeeded (see the module docstring).
+        satisfaction: mean score over the ``max_steps`` steps.
+        collision: it ended in a collision.
+        fault: it ended in a simulator fault or a bad reading.
+        steps: steps taken before it ended (``max_steps`` if it ran them all).
+    """
+
+    success: bool
+    satisfaction: float
+    collision: bool
+    fault: bool
+    steps: int
 
 
 @dataclass(frozen=True)
 class Evaluation:
-    """The current strategy on fresh episodes, without exploration.
+    """A policy on the same fixed episodes, with 95% intervals.
 
     Attributes:
-        iteration: iterations done when it was evaluated.
-        success: share of episodes whose success event happened within the step budget
-            (None when the body has no success event).
-        satisfaction: mean satisfaction over all steps of all episodes.
-        steps: mean steps per episode.
+        iteration: iterations of the MDB done when it was evaluated (None: a baseline).
+        episodes: how many episodes.
+        success: share of successful episodes (None when the body has no success key).
+        satisfaction: mean episode score.
+        collisions: episodes that ended in a collision.
+        steps: mean steps taken per episode.
+        faults: episodes ended by a simulator fault or a bad reading.
+        success_interval: Wilson 95% interval of ``success`` (None with it).
+        satisfaction_interval: percentile-bootstrap 95% interval of ``satisfaction``.
     """
 
-    iteration: int
+    iteration: int | None
+    episodes: int
     success: float | None
     satisfaction: float
+    collisions: int
     steps: float
+    faults: int
+    success_interval: tuple[float, float] | None
+    satisfaction_interval: tuple[float, float]
+
+    @classmethod
+    def of(cls, episodes: Sequence[Episode], iteration: int | None, has_success: bool) -> Evaluation:
+        scores = np.array([e.satisfaction for e in episodes])
+        successes = sum(e.success for e in episodes)
+        return cls(
+            iteration,
+            len(episodes),
+            successes / len(episodes) if has_success else None,
+            float(scores.mean()),
+            sum(e.collision for e in episodes),
+            float(np.mean([e.steps for e in episodes])),
+            sum(e.fault for e in episodes),
+            wilson_interval(successes, len(episodes)) if has_success else None,
+            bootstrap_interval(scores),
+        )
 
 
-def evaluate(brain: MDB, env: gym.Env, episodes: int, max_steps: int, seed: int) -> Evaluation:
-    """Run the current strategy greedily for ``episodes`` episodes of at most ``max_steps``
-    steps; episode k starts from ``env.reset(seed=seed + k)``, so every evaluation with the
-    same seed meets the same start poses and objectives."""
-    successes, satisfactions, lengths = [], [], []
-    for episode in range(episodes):
-        robot = Robot(env, brain.body, seed + episode)
-        succeeded = False
-        for steps in range(1, max_steps + 1):  # noqa: B007  (after the loop: the episode length)
-            transition = robot.step(brain.act(robot.perception, explore=False))
-            if transition.usable:  # a simulator fault or a bad reading ends the episode unscored
-                satisfactions.append(transition.satisfaction)
-            succeeded = succeeded or transition.success
-            if transition.episode_end:
-                break
-        successes.append(succeeded)
-        lengths.append(steps)
-    return Evaluation(
-        brain.iterations,
-        float(np.mean(successes)) if brain.body.success else None,
-        float(np.mean(satisfactions)),
-        float(np.mean(lengths)),
-    )
+def wilson_interval(successes: int, trials: int) -> tuple[float, float]:
+    """The Wilson score 95% interval of a success share ``successes / trials``."""
+    share, z2 = successes / trials, Z95**2
+    centre = (share + z2 / (2 * trials)) / (1 + z2 / trials)
+    half = Z95 * np.sqrt(share * (1 - share) / trials + z2 / (4 * trials**2)) / (1 + z2 / trials)
+    return float(max(0.0, centre - half)), float(min(1.0, centre + half))
+
+
+def bootstrap_interval(values: np.ndarray) -> tuple[float, float]:
+    """The percentile-bootstrap 95% interval of the mean of ``values`` ``[n]``
+    (:data:`BOOTSTRAP_RESAMPLES` resamples from a fixed generator, so it is reproducible)."""
+    rng = np.random.default_rng(0)
+    means = values[rng.integers(0, len(values), (BOOTSTRAP_RESAMPLES, len(values)))].mean(1)
+    low, high = np.quantile(means, [0.025, 0.975])
+    return float(low), float(high)
+
+
+def run_episode(policy: Policy, env: gym.Env, body: Body, seed: int, max_steps: int) -> Episode:
+    """Play ``policy`` for one episode from ``env.reset(seed=seed)``, scored as the module
+    docstring says."""
+    robot = Robot(env, body, seed)
+    scores = np.zeros(max_steps)
+    kept = 0
+    for step in range(max_steps):
+        transition = robot.step(policy(robot.observation))
+        if not transition.usable:
+            return Episode(False, float(scores.mean()), False, True, step + 1)
+        scores[step] = transition.satisfaction
+        if transition.collision:
+            return Episode(False, float(scores.mean()), True, False, step + 1)
+        kept += transition.success
+        if transition.success and body.success_share is None:
+            scores[step + 1 :] = transition.satisfaction
+            return Episode(True, float(scores.mean()), False, False, step + 1)
+        if transition.episode_end:  # the environment's own step limit came first
+            scores[step + 1 :] = transition.satisfaction
+            break
+    succeeded = body.success_share is not None and kept >= body.success_share * max_steps
+    return Episode(succeeded, float(scores.mean()), False, False, step + 1)
+
+
+def evaluate(
+    policy: PolicyFactory,
+    env: gym.Env,
+    body: Body,
+    episodes: int,
+    max_steps: int,
+    seed: int,
+    iteration: int | None = None,
+) -> Evaluation:
+    """Play ``policy(k)`` on episode k (from ``env.reset(seed=seed + k)``) for k in
+    ``range(episodes)``, each of ``max_steps`` steps; ``iteration`` labels the result."""
+    played = [run_episode(policy(k), env, body, seed + k, max_steps) for k in range(episodes)]
+    return Evaluation.of(played, iteration, body.success is not None)
+
+
+def greedy_policy(brain: MDB) -> PolicyFactory:
+    """The brain's current strategy, without exploration, on every episode."""
+    perception = list(brain.body.perception)
+
+    def play(observation: np.ndarray) -> np.ndarray:
+        return brain.act(observation[perception], explore=False)
+
+    return lambda episode: play
+
+
+def baseline_policies(
+    n_actions: int, straight: Sequence[float], hand_controller: Callable[[np.ndarray], np.ndarray], seed: int
+) -> dict[str, PolicyFactory]:
+    """The :data:`BASELINES`, each a policy factory:
+
+    - ``random``: uniform unit actions, episode k from ``np.random.default_rng((seed, k))``;
+    - ``straight``: always the action ``straight`` ``[n_actions]`` in [-1, 1];
+    - ``hand_controller``: ``hand_controller(observation) -> action [n_actions]`` in [-1, 1].
+    """
+    fixed = action_to_unit(np.asarray(straight, dtype=np.float64))
+    if fixed.shape != (n_actions,):
+        raise ValueError(f"the straight action must have {n_actions} entries, got {list(straight)}")
+
+    def random(episode: int) -> Policy:
+        rng = np.random.default_rng((seed, episode))
+        return lambda observation: rng.uniform(0.0, 1.0, n_actions)
+
+    return {
+        "random": random,
+        "straight": lambda episode: lambda observation: fixed,
+        "hand_controller": lambda episode: lambda observation: action_to_unit(hand_controller(observation)),
+    }
 
 
 @dataclass(frozen=True)

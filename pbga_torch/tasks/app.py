@@ -7,8 +7,8 @@ task module has
 - ``GROUPS``: the top-level groups it reads besides the app's own keys;
 - ``settings(cfg)``: its checked settings (:class:`~pbga_torch.tasks.settings.ConfigError`
   naming the key otherwise);
-- ``run(settings, logger, output_dir) -> summary``, and ``checkpoint=`` for a task that
-  resumes (the mdb task);
+- ``run(settings, logger, output_dir, checkpoint=None) -> summary``: given a checkpoint
+  (:func:`~pbga_torch.tasks.checkpoints.load_latest`), it continues from it;
 - ``metrics(summary)``: the summary's headline numbers.
 
 Every setting is checked before the task starts. The run has one TensorBoard writer, the
@@ -178,10 +178,10 @@ def resumed_config(cfg: DictConfig) -> tuple[DictConfig, dict[str, Any]]:
 def main(cfg: DictConfig) -> None:
     output_dir = Path(HydraConfig.get().runtime.output_dir)
     try:
-        task = task_module(cfg)
         checkpoint = None
         if cfg.get("resume") is not None:
-            cfg, checkpoint = resumed_config(cfg)
+            cfg, checkpoint = resumed_config(cfg)  # the stored settings name the task
+        task = task_module(cfg)
         settings = task.settings(cfg)
         purge_step = None if checkpoint is None else checkpoint["step"] + 1
         logger = open_logger(cfg, output_dir, purge_step)

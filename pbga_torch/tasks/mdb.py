@@ -8,9 +8,7 @@ app's ``seed``, ``device``, ``progress`` and ``logger`` are shared with every ta
 from __future__ import annotations
 
 import dataclasses
-import signal
-from collections.abc import Iterator, Mapping
-from contextlib import contextmanager
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -21,14 +19,24 @@ import torch
 from hydra.utils import get_object, instantiate
 from omegaconf import DictConfig, OmegaConf
 
-import pbga_torch
-import pbga_torch.envs
-from pbga_torch.core.checks import Each, Integer, Text, check_settings, setting
+from pbga_torch.core.checks import Each, Maybe, Real, Text, check_settings, setting
 from pbga_torch.core.config import PBGAConfig
 from pbga_torch.core.memory import ShortTermMemory
 from pbga_torch.core.world_model import WorldModel
-from pbga_torch.mdb import MDB, Body, Evaluation, Iteration, MDBConfig, Robot, Trace, evaluate, trace
-from pbga_torch.tasks.checkpoints import save_checkpoint
+from pbga_torch.mdb import (
+    MDB,
+    Body,
+    Evaluation,
+    Iteration,
+    MDBConfig,
+    Robot,
+    Trace,
+    baseline_policies,
+    evaluate,
+    greedy_policy,
+    trace,
+)
+from pbga_torch.tasks.checkpoints import CheckpointConfig, deferred_interruptions, save_checkpoint, settings_record
 from pbga_torch.tasks.settings import ConfigError, RunConfig, checked, flush_denormals, run_config
 from pbga_torch.tasks.summary import numbers
 from pbga_torch.tracking import figures
@@ -67,27 +75,38 @@ class RobotConfig:
             (``_target_``, ``_partial_``) that instantiates to one.
         action_feedback: dotted path of the observation indices that read the action
             back, or None.
-        success: the ``info`` key of the task's success event, or None.
+        success: the ``info`` key of the task's success, or None.
+        success_share: None when ``success`` is an event (reaching the objective), else
+            the share of an episode's steps on which it must hold (see
+            :class:`~pbga_torch.mdb.Body`).
         circular: dotted path of the perception indices that wrap around, or None.
+        straight: the ``straight`` baseline's action, in [-1, 1] (full speed ahead, no
+            turning).
+        hand_controller: the ``hand_controller`` baseline, ``observation -> action`` in
+            [-1, 1]: a callable, or a Hydra node that instantiates to one.
     """
 
     name: str = setting(rule=Text())
     env: str = setting(rule=Text())
     perception: str = setting(rule=Text())
     perception_names: list[str] = setting(rule=Each(Text()))
+    straight: list[float] = setting(rule=Each(Real(-1.0, 1.0)))
     env_kwargs: dict[str, Any] = setting(factory=dict)
     satisfaction: Any = None
     action_feedback: str | None = None
     success: str | None = None
+    success_share: float | None = setting(None, Maybe(Real(0.0, 1.0, low_open=True)))
     circular: str | None = None
+    hand_controller: Any = None
 
     def __post_init__(self) -> None:
         check_settings(self)
-        if isinstance(self.satisfaction, Mapping):
-            try:
-                object.__setattr__(self, "satisfaction", instantiate(self.satisfaction))
-            except Exception as error:  # Hydra wraps every failure to import or call the target.
-                raise ValueError(f"RobotConfig.satisfaction: {error}") from None
+        for name in ("satisfaction", "hand_controller"):
+            if isinstance(getattr(self, name), Mapping):
+                try:
+                    object.__setattr__(self, name, instantiate(getattr(self, name)))
+                except Exception as error:  # Hydra wraps every failure to import or call the target.
+                    raise ValueError(f"RobotConfig.{name}: {error}") from None
         if self.env not in gym.registry:
             raise ValueError(f"RobotConfig.env must be a registered gymnasium id, got {self.env!r}")
         if len(self.perception_names) != len(self.perception_indices):
@@ -95,8 +114,9 @@ class RobotConfig:
                 f"RobotConfig.perception_names must name the {len(self.perception_indices)} perception "
                 f"entries, got {list(self.perception_names)}"
             )
-        if not callable(self.satisfaction):
-            raise ValueError(f"RobotConfig.satisfaction must be a callable, got {self.satisfaction!r}")
+        for name in ("satisfaction", "hand_controller"):
+            if not callable(getattr(self, name)):
+                raise ValueError(f"RobotConfig.{name} must be a callable, got {getattr(self, name)!r}")
         for name in ("action_feedback", "circular"):
             if getattr(self, name) is not None:
                 _indices(name, getattr(self, name))
@@ -125,24 +145,8 @@ class RobotConfig:
             feedback,
             self.success,
             circular,
+            self.success_share,
         )
-
-
-@dataclass(frozen=True)
-class CheckpointConfig:
-    """When the run saves itself (the ``checkpoint`` node).
-
-    Attributes:
-        every: write a checkpoint after every this many iterations (>= 1), and always at
-            the end of the run and when it is interrupted (Ctrl-C, SIGTERM).
-        keep: the newest checkpoints kept (>= 1).
-    """
-
-    every: int = setting(20, Integer(low=1))
-    keep: int = setting(2, Integer(low=1))
-
-    def __post_init__(self) -> None:
-        check_settings(self)
 
 
 @dataclass(frozen=True)
@@ -206,16 +210,30 @@ def run(
         {
             "task": {
                 "satisfaction": [r"^mdb/satisfaction", r"^mdb/predicted_satisfaction", r"^task/satisfaction"],
-                "success": [r"^task/success"],
+                "evaluation: satisfaction": [r"^task/satisfaction", r"^baseline/.*/satisfaction"],
+                "evaluation: success": [r"^task/success", r"^baseline/.*/success"],
+                "evaluation: collisions": [r"^task/collisions", r"^baseline/.*/collisions"],
                 "real-time factor": [r"^time/real_time_factor"],
             }
         },
     )
 
+    if not state.baselines:
+        policies = baseline_policies(body.n_actions, robot_config.straight, robot_config.hand_controller, seed)
+        for name, policy in policies.items():
+            state.baselines[name] = evaluate(
+                policy,
+                evaluation_env,
+                body,
+                config.evaluation_episodes,
+                config.evaluation_steps,
+                _evaluation_seed(seed),
+            )
+
     def save() -> None:
         payload = {"brain": brain.state_dict(), "robot": robot.state_dict(), "run": state}
         save_checkpoint(
-            output_dir, brain.iterations, {**settings_record(settings), **payload}, settings.checkpoint.keep
+            output_dir, brain.iterations, {**settings_record(settings.source), **payload}, settings.checkpoint.keep
         )
 
     title = f"MDB {robot_config.name}"
@@ -236,7 +254,7 @@ def run(
         brain, Robot(evaluation_env, body, _evaluation_seed(seed) + config.evaluation_episodes), config.trace_steps
     )
     model = brain.world_models.world_model()
-    files = _write_results(output_dir, brain, model, robot_config, state.records, final, logger)
+    files = _write_results(output_dir, brain, model, robot_config, state, final, logger)
     return _summary(settings, brain, model, state, final, files)
 
 
@@ -277,6 +295,7 @@ class RunState:
     Attributes:
         records: one per iteration done.
         evaluations: the evaluations so far.
+        baselines: the baselines on the same evaluation episodes, by name.
         first_model: the world model after the first iteration (the summary compares it
             with the final one).
         modules: the world model's modules as last logged.
@@ -284,45 +303,9 @@ class RunState:
 
     records: list[IterationRecord] = field(default_factory=list)
     evaluations: list[Evaluation] = field(default_factory=list)
+    baselines: dict[str, Evaluation] = field(default_factory=dict)
     first_model: WorldModel | None = None
     modules: list[str] | None = None
-
-
-def settings_record(settings: MDBSettings) -> dict[str, Any]:
-    """What a checkpoint says of how it was made: the project's version and the settings."""
-    return {"version": pbga_torch.__version__, "settings": settings.source}
-
-
-@dataclass
-class StopRequest:
-    """The signal that asked the run to stop, or 0."""
-
-    requested: int = 0
-
-
-@contextmanager
-def deferred_interruptions() -> Iterator[StopRequest]:
-    """Within the block, Ctrl-C (SIGINT) and SIGTERM (a scheduler stopping the job) only
-    ask the run to stop: it finishes the iteration under way, whose state would be half
-    changed, saves a checkpoint and raises KeyboardInterrupt. A second signal stops it at
-    once, losing the iteration under way as a kill would."""
-    stop = StopRequest()
-
-    def request(signum: int, frame: object) -> None:
-        if stop.requested:
-            raise KeyboardInterrupt(f"signal {signum}")
-        stop.requested = signum
-
-    try:
-        previous = {sig: signal.signal(sig, request) for sig in (signal.SIGINT, signal.SIGTERM)}
-    except ValueError:  # not the main thread: leave signals alone
-        yield stop
-        return
-    try:
-        yield stop
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
 
 
 def _iterate(
@@ -342,16 +325,25 @@ def _iterate(
         logger.text("world_model/modules", "\n\n".join(described), step)
     if step == 1 or step % config.evaluation_every == 0 or step == config.iterations:
         evaluation = evaluate(
-            brain,
+            greedy_policy(brain),
             evaluation_env,
+            brain.body,
             config.evaluation_episodes,
             config.evaluation_steps,
             _evaluation_seed(settings.run.seed),
+            iteration=step,
         )
         state.evaluations.append(evaluation)
-        logger.log_scalars({"task/satisfaction": evaluation.satisfaction, "task/steps": evaluation.steps}, step)
-        if evaluation.success is not None:
-            logger.scalar("task/success", evaluation.success, step)
+        for prefix, scored in [("task", evaluation), *((f"baseline/{n}", e) for n, e in state.baselines.items())]:
+            logger.log_scalars(
+                {
+                    f"{prefix}/satisfaction": scored.satisfaction,
+                    f"{prefix}/collisions": scored.collisions / scored.episodes,
+                    f"{prefix}/steps": scored.steps,
+                    **({} if scored.success is None else {f"{prefix}/success": scored.success}),
+                },
+                step,
+            )
 
 
 def metrics(summary: dict[str, Any]) -> dict[str, float]:
@@ -373,6 +365,7 @@ def _log_iteration(logger: TensorBoardLogger, brain: MDB, iteration: Iteration) 
             "mdb/memory_size": len(brain.memory),
             "reliability/simulator_faults": brain.faults,
             "reliability/bad_readings": brain.bad_readings,
+            "mdb/collisions": brain.collisions,
             "mdb/successes": sum(t.success for t in iteration.transitions),
             "time/iteration_wall_s": iteration.wall_time,
             "time/evolution_wall_s": iteration.evolution_time,
@@ -399,10 +392,11 @@ def _write_results(
     brain: MDB,
     model: WorldModel,
     robot: RobotConfig,
-    records: list[IterationRecord],
+    state: RunState,
     final: Trace,
     logger: TensorBoardLogger,
 ) -> dict[str, str]:
+    records = state.records
     step = records[-1].index
     files = {
         "world_model_state_dict": output_dir / "world_model.pt",
@@ -432,6 +426,19 @@ def _write_results(
             log_scale=True,
         ),
     }
+    drawn["evaluations"] = figures.evaluations(
+        [e.iteration for e in state.evaluations],
+        {
+            measure: (
+                [getattr(e, measure) for e in state.evaluations],
+                [getattr(e, f"{measure}_interval") for e in state.evaluations],
+                {name: getattr(b, measure) for name, b in state.baselines.items()},
+            )
+            for measure in ("success", "satisfaction")
+            if state.evaluations[0].success is not None or measure != "success"
+        },
+        f"{robot.name}: evaluations on {state.evaluations[0].episodes} fixed episodes (95% intervals)",
+    )
     for name in ("world_model", "internal_model", "strategy"):
         drawn[f"species_{name}"] = figures.species_area(
             iterations, [record.species[name] for record in records], f"{robot.name}: {name} species"
@@ -473,9 +480,17 @@ def _summary(
             "success_last": evaluations[-1].success,
             "satisfaction_first": evaluations[0].satisfaction,
             "satisfaction_last": evaluations[-1].satisfaction,
+            "collisions_last": evaluations[-1].collisions,
+            "training_collisions": brain.collisions,
+            **{f"{name}_success": b.success for name, b in state.baselines.items() if b.success is not None},
+            **{f"{name}_satisfaction": b.satisfaction for name, b in state.baselines.items()},
         },
         "reliability": {"simulator_faults": brain.faults, "bad_readings": brain.bad_readings},
         "evaluations": [dataclasses.asdict(e) for e in evaluations],
+        "baselines": {
+            name: {k: v for k, v in dataclasses.asdict(b).items() if k != "iteration"}
+            for name, b in state.baselines.items()
+        },
         "world_model": {
             "modules": model.describe(),
             "best_error": dict(zip(names, last.world_model_best_error)),

@@ -9,9 +9,11 @@ promoters, an Adam MLP of the same maximum size and compute, least squares on th
 memory, and persistence (next perception = current one).
 
 The ``task=replay`` task of the ``pbga`` app (:mod:`pbga_torch.tasks.app`): its own
-settings are the ``task`` node (``configs/task/replay.yaml``, :class:`ReplayConfig`); the
-engines read the ``pbga`` group, and ``seed``, ``device``, ``progress`` and ``logger`` are
-the app's.
+settings are the ``task`` node (``configs/task/replay.yaml``, :class:`ReplayConfig`) and
+the ``checkpoint`` node (:class:`~pbga_torch.tasks.checkpoints.CheckpointConfig`, counted in
+pairs); the engines read the ``pbga`` group, and ``seed``, ``device``, ``progress`` and
+``logger`` are the app's. Like the mdb task it checkpoints itself and resumes
+(``pbga resume=<run folder>``), ending as the uninterrupted run.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from typing import Any
 
 import torch
 from matplotlib.figure import Figure
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 
 from pbga_torch import baselines
 from pbga_torch.core.checks import POSITIVE, WIDTHS, Integer, Maybe, OneOf, Real, check_settings, setting
@@ -32,13 +34,14 @@ from pbga_torch.core.engine import PBGA
 from pbga_torch.core.genome import Architecture
 from pbga_torch.core.memory import POLICIES, ShortTermMemory
 from pbga_torch.data.streams import ActionPerceptionStream, StreamConfig, load_stream
+from pbga_torch.tasks.checkpoints import CheckpointConfig, deferred_interruptions, save_checkpoint, settings_record
 from pbga_torch.tasks.settings import ConfigError, RunConfig, checked, flush_denormals, run_config
 from pbga_torch.tracking import figures
 from pbga_torch.tracking.progress import Progress
 from pbga_torch.tracking.tensorboard import TensorBoardLogger
 
-#: The groups the replay reads besides the app's own keys: none.
-GROUPS: tuple[str, ...] = ()
+#: The groups the replay reads besides the app's own keys.
+GROUPS = ("checkpoint", "resume")
 #: Keys of the ``task`` node that belong to the app, not to :class:`ReplayConfig`.
 TASK_KEYS = ("name", "subject")
 
@@ -93,6 +96,11 @@ class ReplaySettings:
     run: RunConfig
     pbga: PBGAConfig
     replay: ReplayConfig
+    #: ``every`` counts pairs.
+    checkpoint: CheckpointConfig
+    #: the composed config it was checked from (resolved, without ``resume``): what a
+    #: checkpoint stores, and a resumed run is rebuilt from.
+    source: dict[str, Any]
 
 
 def settings(cfg: DictConfig) -> ReplaySettings:
@@ -103,13 +111,28 @@ def settings(cfg: DictConfig) -> ReplaySettings:
         replay.stream.resolved_path()
     except FileNotFoundError as error:
         raise ConfigError(f"task.{error}") from None
-    return ReplaySettings(run_config(cfg), checked(PBGAConfig, cfg.pbga, "pbga"), replay)
+    return ReplaySettings(
+        run_config(cfg),
+        checked(PBGAConfig, cfg.pbga, "pbga"),
+        replay,
+        checked(CheckpointConfig, cfg.checkpoint, "checkpoint"),
+        {key: value for key, value in OmegaConf.to_container(cfg, resolve=True).items() if key != "resume"},
+    )
 
 
-def run(settings: ReplaySettings, logger: TensorBoardLogger, output_dir: Path) -> dict[str, Any]:
+def run(
+    settings: ReplaySettings, logger: TensorBoardLogger, output_dir: Path, checkpoint: dict[str, Any] | None = None
+) -> dict[str, Any]:
     """The replay task: stream the log, score every learner prequentially, write the
     figure and the table (``replay_table.md``) into ``output_dir`` and the curves to
     ``logger``.
+
+    A checkpoint (:mod:`pbga_torch.tasks.checkpoints`) is written every
+    ``checkpoint.every`` pairs, after the last pair, and when the run is interrupted
+    (Ctrl-C, SIGTERM: after the pair under way); it is named by the index of its last pair,
+    the TensorBoard step the curves continue after. Given one (``checkpoint``, from
+    :func:`~pbga_torch.tasks.checkpoints.load_latest`), the run continues from it and ends
+    as the uninterrupted run would have, apart from the timing (``learning_seconds``).
 
     Returns:
         the summary: the stream and mapping used, the compute per pair, the errors
@@ -118,16 +141,54 @@ def run(settings: ReplaySettings, logger: TensorBoardLogger, output_dir: Path) -
     flush_denormals()
     config = settings.replay
     stream = load_stream(config.stream)
-    logger.scalar("reliability/skipped_rows", len(stream.skipped), 0)  # bad rows of the log (bad_rows=skip)
     inputs, targets = replay_pairs(stream, config)
     device = torch.device(settings.run.device)
     inputs, targets = inputs.to(device), targets.to(device)
     learners = make_learners(settings, inputs.shape[1], targets.shape[1])
+    memory = ShortTermMemory(
+        config.memory_capacity,
+        inputs.shape[1],
+        targets.shape[1],
+        config.memory_policy,
+        device=device,
+        dtype=inputs.dtype,
+    )
+    if checkpoint is None:
+        state = ReplayState.start(tuple(learners), len(inputs), targets.shape[1], device)
+        logger.scalar("reliability/skipped_rows", len(stream.skipped), 0)  # bad rows of the log (bad_rows=skip)
+    else:
+        for name, learner in learners.items():
+            learner.load_state_dict(checkpoint["learners"][name])
+        memory.load_state_dict(checkpoint["memory"])
+        state = checkpoint["run"]
     logger.layout([], {"replay": {"prequential MSE": [r"^replay/prequential_mse/"], "PBGA size": [r"^replay/pbga_"]}})
-    predictions, seconds = prequential(learners, inputs, targets, settings, logger)
+
+    def save() -> None:
+        payload = {
+            "learners": {name: learner.state_dict() for name, learner in learners.items()},
+            "memory": memory.state_dict(),
+            "run": state,
+        }
+        save_checkpoint(
+            output_dir, state.pairs - 1, {**settings_record(settings.source), **payload}, settings.checkpoint.keep
+        )
+
+    with (
+        Progress(len(inputs), "replay", settings.run.progress, settings.run.progress_every) as progress,
+        deferred_interruptions() as stop,
+    ):
+        progress.resume_at(state.pairs)
+        while state.pairs < len(inputs):
+            prequential_step(learners, memory, inputs, targets, state, logger)
+            if state.pairs % settings.checkpoint.every == 0 or state.pairs == len(inputs) or stop.requested:
+                save()
+            done = max(state.pairs - 1, 1)
+            progress.update(" ".join(f"{name}={state.running[name] / done:.2e}" for name in ("pbga", "persistence")))
+            if stop.requested:
+                raise KeyboardInterrupt(f"stopped by signal {stop.requested} after pair {state.pairs - 1}")
     scored = targets[1:]
-    summary = summarize(stream, settings, learners, predictions, scored, seconds)
-    figure = plot_predictions(stream, predictions["pbga"], scored, config.plot_pairs)
+    summary = summarize(stream, settings, learners, state.predictions, scored, state.seconds)
+    figure = plot_predictions(stream, state.predictions["pbga"], scored, config.plot_pairs)
     summary["files"] = {
         "figure": figures.save_png(figure, output_dir / "replay_predictions.png").name,
         "table": "replay_table.md",
@@ -135,6 +196,34 @@ def run(settings: ReplaySettings, logger: TensorBoardLogger, output_dir: Path) -
     logger.figure("replay/predicted_vs_real", figure, len(scored))
     (output_dir / "replay_table.md").write_text(table(summary))
     return summary
+
+
+@dataclass
+class ReplayState:
+    """Where the stream stands, saved in every checkpoint with the learners and the memory.
+
+    Attributes:
+        pairs: the pairs streamed so far, which is the index of the next one.
+        predictions: ``{learner: [N - 1, n_outputs]}``, row t - 1 the prediction of pair t
+            (pair 0 has no model before it); NaN where no pair has been predicted yet.
+        running: ``{learner: sum of the per-pair MSE so far}`` (the TensorBoard curves).
+        seconds: ``{learner: seconds spent learning so far}``.
+    """
+
+    pairs: int
+    predictions: dict[str, torch.Tensor]
+    running: dict[str, float]
+    seconds: dict[str, float]
+
+    @classmethod
+    def start(cls, names: tuple[str, ...], n_pairs: int, n_outputs: int, device: torch.device) -> ReplayState:
+        """The state before the first of ``n_pairs`` pairs."""
+        return cls(
+            pairs=0,
+            predictions={name: torch.full((n_pairs - 1, n_outputs), float("nan"), device=device) for name in names},
+            running=dict.fromkeys(names, 0.0),
+            seconds=dict.fromkeys(names, 0.0),
+        )
 
 
 def replay_pairs(stream: ActionPerceptionStream, config: ReplayConfig) -> tuple[torch.Tensor, torch.Tensor]:
@@ -174,52 +263,37 @@ def make_learners(settings: ReplaySettings, n_inputs: int, n_outputs: int) -> di
     }
 
 
-def prequential(
+def prequential_step(
     learners: dict[str, baselines.Learner],
+    memory: ShortTermMemory,
     inputs: torch.Tensor,
     targets: torch.Tensor,
-    settings: ReplaySettings,
+    state: ReplayState,
     logger: TensorBoardLogger,
-) -> tuple[dict[str, torch.Tensor], dict[str, float]]:
-    """Stream the pairs: predict each new pair with every current model, store it, learn.
+) -> None:
+    """Stream pair ``t = state.pairs``: predict it with every current model (from pair 1
+    on), store it in ``memory``, let every learner learn, and count it in ``state``; logged
+    at step t.
 
     Args:
         inputs: ``[N, n_inputs]``; targets: ``[N, n_outputs]``.
-
-    Returns:
-        predictions ``{name: [N - 1, n_outputs]}`` of pairs 1..N-1 (pair 0 has no model
-        before it), and the seconds each learner spent learning.
     """
-    config, run = settings.replay, settings.run
-    memory = ShortTermMemory(
-        config.memory_capacity,
-        inputs.shape[1],
-        targets.shape[1],
-        config.memory_policy,
-        device=inputs.device,
-        dtype=inputs.dtype,
-    )
-    predictions = {name: torch.empty(len(inputs) - 1, targets.shape[1], device=inputs.device) for name in learners}
-    running = {name: 0.0 for name in learners}
-    seconds = {name: 0.0 for name in learners}
-    with Progress(len(inputs), "replay", run.progress, run.progress_every) as progress:
-        for t in range(len(inputs)):
-            pair_inputs, pair_targets = inputs[t : t + 1], targets[t : t + 1]
-            if t > 0:
-                for name, learner in learners.items():
-                    predictions[name][t - 1] = learner.predict(pair_inputs)[0]
-                    running[name] += float((predictions[name][t - 1] - pair_targets[0]).square().mean())
-                    logger.scalar(f"replay/prequential_mse/{name}", running[name] / t, t)
-            memory.add(pair_inputs, pair_targets)
-            for name, learner in learners.items():
-                began = time.perf_counter()
-                learner.learn(memory)
-                seconds[name] += time.perf_counter() - began
-            model = learners["pbga"].model
-            logger.scalar("replay/pbga_expressed_hidden_units", sum(sum(m.expressed[:-1]) for m in model.networks), t)
-            logger.scalar("replay/pbga_modules", len(model.networks), t)
-            progress.update(" ".join(f"{name}={running[name] / max(t, 1):.2e}" for name in ("pbga", "persistence")))
-    return predictions, seconds
+    t = state.pairs
+    pair_inputs, pair_targets = inputs[t : t + 1], targets[t : t + 1]
+    if t > 0:
+        for name, learner in learners.items():
+            state.predictions[name][t - 1] = learner.predict(pair_inputs)[0]
+            state.running[name] += float((state.predictions[name][t - 1] - pair_targets[0]).square().mean())
+            logger.scalar(f"replay/prequential_mse/{name}", state.running[name] / t, t)
+    memory.add(pair_inputs, pair_targets)
+    for name, learner in learners.items():
+        began = time.perf_counter()
+        learner.learn(memory)
+        state.seconds[name] += time.perf_counter() - began
+    model = learners["pbga"].model
+    logger.scalar("replay/pbga_expressed_hidden_units", sum(sum(m.expressed[:-1]) for m in model.networks), t)
+    logger.scalar("replay/pbga_modules", len(model.networks), t)
+    state.pairs += 1
 
 
 def summarize(

@@ -94,6 +94,38 @@ def curves(
     return figure
 
 
+def evaluations(
+    iterations: Sequence[int],
+    panels: dict[str, tuple[Sequence[float], Sequence[tuple[float, float]], dict[str, float]]],
+    title: str,
+) -> Figure:
+    """The MDB's evaluations over iterations with their 95% intervals, and each baseline
+    as a horizontal line on the same episodes; one panel per measure.
+
+    Args:
+        iterations: ``[E]`` the iterations at which it was evaluated.
+        panels: measure name -> (``[E]`` values, ``[E]`` (low, high) intervals,
+            baseline name -> its value).
+        title: the figure's title.
+    """
+    figure = _figure((8, 2.6 * len(panels) + 0.6))
+    axes_list = np.atleast_1d(figure.subplots(len(panels), 1, sharex=True))
+    x = np.asarray(iterations)
+    for axes, (name, (values, intervals, baselines)) in zip(axes_list, panels.items()):
+        low, high = np.asarray(intervals, dtype=float).T
+        axes.fill_between(x, low, high, color="tab:blue", alpha=0.2, linewidth=0)
+        axes.plot(x, np.asarray(values, dtype=float), color="tab:blue", marker="o", markersize=3, label="MDB")
+        for k, (baseline, value) in enumerate(baselines.items()):
+            axes.axhline(value, color=f"C{k + 1}", linestyle="--", linewidth=1.0, label=baseline)
+        axes.set_ylabel(name)
+        axes.set_ylim(-0.02, 1.02)
+    axes_list[0].legend(fontsize="small", loc="center left", bbox_to_anchor=(1.0, 0.5))
+    axes_list[-1].set_xlabel("iteration")
+    figure.suptitle(title)
+    figure.tight_layout()
+    return figure
+
+
 def save_png(figure: Figure, path: str | Path) -> Path:
     """Write ``figure`` to ``path`` as a PNG; returns the path."""
     path = Path(path)

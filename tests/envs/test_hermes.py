@@ -64,6 +64,7 @@ def test_random_starts_and_objectives_are_free():
         assert env.sim.is_free(x, y, 0.2)
         assert env.sim.is_free(*env.objective, 0.1)
         assert info["distance"] > env.reach_radius
+        assert not info["collision"]
 
 
 def test_ir_sees_obstacle_in_front():
@@ -130,6 +131,50 @@ def test_satisfaction():
     assert values.shape == (100,) and np.all((values >= 0) & (values <= 1))
 
 
+def test_collision_terminates_or_is_reported():
+    east = HermesEnv().sim.model.geom("wall_east")
+    facing_wall = (east.pos[0] - east.size[0] - 0.3, 0.0, 0.0)  # the front legs 0.1 m from the wall
+    for terminate in (True, False):
+        env = HermesEnv(terminate_on_collision=terminate)
+        _, info = env.reset(seed=0, options={"pose": facing_wall, "objective": (-1.0, -1.0)})
+        assert not info["collision"]
+        steps, terminated = 0, False
+        while not info["collision"] and steps < 5:
+            assert not terminated
+            _, _, terminated, _, info = env.step([0.0])
+            steps += 1
+        assert info["collision"] and terminated is terminate
+        if not terminate:  # it walks on into the wall
+            assert not any(env.step([0.0])[2] for _ in range(3))
+
+
+def observation(angle: float = 0.0, ir: dict[str, float] | None = None) -> np.ndarray:
+    """An observation about 1 m from the objective, ``angle`` rad off (positive to the left),
+    IR readings (fractions of the range) by leg, nothing seen by the others."""
+    readings = [(ir or {}).get(leg, 1.0) for leg in hermes.LEGS]
+    return np.array([0.3, (angle + np.pi) / (2 * np.pi), *readings], np.float32)
+
+
+def turn(angle: float = 0.0, ir: dict[str, float] | None = None) -> float:
+    """The hand controller's turn for :func:`observation`."""
+    return float(hermes.hand_controller(observation(angle, ir))[0])
+
+
+def test_hand_controller_turns_to_the_objective_and_away_from_obstacles():
+    assert turn(0.0) == 0.0
+    assert turn(np.pi / 2) == 1.0 and turn(-np.pi / 2) == -1.0
+    assert 0.0 < turn(np.pi / 8) < 1.0
+    assert turn(0.0, {"fl": 0.2}) < -0.5  # something ahead on the left: turn right
+    assert turn(0.0, {"fr": 0.2}) > 0.5
+    assert turn(np.pi / 2, {"ml": 0.1}) < 0.2  # no turning into what is beside it
+    blocked = {"fl": 0.2, "fr": 0.2}  # a wall straight ahead: away, to the objective's side
+    assert turn(0.3, blocked) > 0.5 and turn(-0.3, blocked) < -0.5
+    action = hermes.hand_controller(observation())
+    assert action.shape == (1,) and action.dtype == np.float64
+    random = np.random.default_rng(0).uniform(0.0, 1.0, (200, 8)).astype(np.float32)
+    assert all(-1.0 <= hermes.hand_controller(obs)[0] <= 1.0 for obs in random)
+
+
 @pytest.mark.parametrize(
     "kwargs, name",
     [
@@ -139,6 +184,7 @@ def test_satisfaction():
         ({"distance_noise": -0.1}, "distance_noise"),
         ({"angle_noise": 4.0}, "angle_noise"),
         ({"reach_radius": 0.0}, "reach_radius"),
+        ({"terminate_on_collision": 1}, "terminate_on_collision"),
         ({"render_mode": "human"}, "render_mode"),
     ],
 )

@@ -29,6 +29,22 @@ def test_a_restored_state_continues_bit_for_bit(env_id):
 
 
 @pytest.mark.parametrize("env_id", ROBOTS)
+def test_holding_a_control_steps_bit_for_bit_as_the_loop_does(env_id):
+    env = gym.make(env_id).unwrapped
+    env.reset(seed=5)
+    env.step(np.full(env.action_space.shape, 0.5, np.float32))
+    sim, state = env.sim, env.get_state()
+    low, high = sim.model.actuator_ctrlrange.T
+    control = np.random.default_rng(1).uniform(low, high)
+    sim.simulate(np.broadcast_to(control, (37, sim.model.nu)))
+    looped, looped_sensors = env.get_state()["physics"], sim.data.sensordata.copy()
+    env.set_state(state)
+    sim.hold(control, 37)
+    assert np.array_equal(env.get_state()["physics"], looped)
+    assert np.array_equal(sim.data.sensordata, looped_sensors)
+
+
+@pytest.mark.parametrize("env_id", ROBOTS)
 def test_a_healthy_step_reports_no_fault_and_a_corrupted_one_ends_the_episode(env_id):
     env = gym.make(env_id)
     env.reset(seed=0)

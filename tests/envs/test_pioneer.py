@@ -127,6 +127,31 @@ def test_satisfaction():
         pioneer.satisfaction(ideal, side="up")
 
 
+def ranges(left: float = 3.0, front: float = 3.0, right: float = 3.0) -> np.ndarray:
+    """An observation whose virtual sensors read these ranges (m), standing still."""
+    obs = np.full(22, 0.5)
+    obs[pioneer.VIRTUAL_SENSORS] = np.array([left, front, front, right]) / pioneer.SONAR_MAX_RANGE
+    return obs.astype(np.float32)
+
+
+def test_hand_controller_follows_the_wall_and_turns_away_from_what_is_ahead():
+    control = pioneer.hand_controller
+    np.testing.assert_allclose(control(ranges(right=0.5)), [1.0, 0.0], atol=1e-6)  # on course
+    np.testing.assert_array_equal(control(ranges()), [1.0, 0.0])  # no wall yet: straight on
+    linear, angular = control(ranges(right=0.7))
+    assert linear == 1.0 and -1.0 < angular < 0.0  # back towards the wall
+    assert control(ranges(right=0.3))[1] > 0.0
+    np.testing.assert_allclose(control(ranges(front=0.25, right=0.5)), [0.0, 1.0], atol=1e-6)  # turn in place
+    assert 0.0 < control(ranges(front=0.8, right=0.5))[0] < 1.0
+    np.testing.assert_allclose(control(ranges(left=0.7), side="left"), -control(ranges(right=0.7)) * [-1, 1])
+    assert control(ranges(right=1.0), wall_distance=1.0)[1] == pytest.approx(0.0, abs=1e-6)
+    assert control(ranges()).dtype == np.float64
+    random = np.random.default_rng(0).uniform(0.0, 1.0, (200, 22)).astype(np.float32)
+    assert all(np.all(np.abs(control(obs)) <= 1.0) for obs in random)
+    with pytest.raises(ValueError, match="side"):
+        control(ranges(), side="up")
+
+
 @pytest.mark.parametrize(
     "kwargs, name",
     [

@@ -10,7 +10,7 @@ import torch
 import pbga_torch as pb
 import pbga_torch.envs
 from pbga_torch.envs import hermes, pioneer
-from pbga_torch.mdb import MDB, Body, MDBConfig, Robot, Transition, evaluate, trace
+from pbga_torch.mdb import MDB, Body, MDBConfig, Robot, Transition, evaluate, greedy_policy, trace
 
 
 class LineRobot(gym.Env):
@@ -106,7 +106,7 @@ def test_greedy_acting_leaves_the_random_stream_alone():
     brain, robot = line_brain()
     brain.iterate(robot)
     state = brain.generator.get_state()
-    evaluate(brain, LineRobot(), episodes=2, max_steps=5, seed=7)
+    evaluate(greedy_policy(brain), LineRobot(), LINE_BODY, episodes=2, max_steps=5, seed=7)
     assert torch.equal(state, brain.generator.get_state())
 
 
@@ -128,10 +128,10 @@ def test_strategies_learn_to_reach_the_middle():
         brain, robot = line_brain(seed)
         env = LineRobot()
         brain.iterate(robot)
-        early = evaluate(brain, env, episodes=20, max_steps=30, seed=100)
+        early = evaluate(greedy_policy(brain), env, LINE_BODY, episodes=20, max_steps=30, seed=100)
         for _ in range(39):
             brain.iterate(robot)
-        late = evaluate(brain, env, episodes=20, max_steps=30, seed=100)
+        late = evaluate(greedy_policy(brain), env, LINE_BODY, episodes=20, max_steps=30, seed=100)
         assert late.satisfaction > early.satisfaction, seed
         reached += late.success == 1.0
     assert reached >= 2
@@ -226,6 +226,6 @@ def test_a_short_run_on_each_robot(env_id, body, obs_dim):
     assert memory_mse(brain.world_models.world_model(), brain.memory) < memory_mse(early_model, brain.memory)
     assert iterations[-1].simulated_time == pytest.approx(robot.period)
     assert brain.world_models.world_model().n_outputs == len(body.perception)
-    result = evaluate(brain, gym.make(env_id), episodes=2, max_steps=3, seed=0)
-    assert result.steps == 3 and 0.0 <= result.satisfaction <= 1.0
+    result = evaluate(greedy_policy(brain), gym.make(env_id), body, episodes=2, max_steps=3, seed=0)
+    assert result.steps <= 3 and result.episodes == 2 and 0.0 <= result.satisfaction <= 1.0
     assert (result.success is None) == (body.success is None)

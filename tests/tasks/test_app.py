@@ -278,13 +278,16 @@ def test_a_sweep_with_one_bad_choice_fails_at_composition_before_any_job_runs(tm
     command = [str(PBGA), "-m", "mdb.scorer=satisfaction,oracle", *TINY[1:], f"hydra.sweep.dir={tmp_path / 'sweep'}"]
     result = subprocess.run(command, capture_output=True, text=True, timeout=120)
     assert result.returncode == 2
-    assert result.stderr.strip().splitlines()[-1] == (
-        "pbga: error: in the sweep job mdb.scorer=oracle pbga.population=30: Error merging override "
-        "mdb.scorer=oracle: Invalid value 'oracle', expected one of [satisfaction, internal_model]; no job was run"
+    last = result.stderr.strip().splitlines()[-1]
+    assert last.startswith("pbga: error: in the sweep job mdb.scorer=oracle pbga.population=30 ")
+    assert last.endswith(
+        ": Error merging override mdb.scorer=oracle: Invalid value 'oracle', expected one of "
+        "[satisfaction, internal_model]; no job was run"
     )
     assert not (tmp_path / "sweep").exists()
 
 
+@pytest.mark.slow
 def test_a_sweep_with_one_bad_value_fails_before_any_job_runs(tmp_path):
     command = [str(PBGA), "-m", "seed=0,1", "mdb.iterations=3,0", *TINY[1:], f"hydra.sweep.dir={tmp_path / 'sweep'}"]
     result = subprocess.run(command, capture_output=True, text=True, timeout=120)

@@ -70,3 +70,10 @@ def test_sigkill_during_checkpoint_writes_leaves_the_finished_checkpoints_intact
     assert mid_write >= 10, f"only {mid_write} of 20 kills landed inside a write"
     save_checkpoint(tmp_path, last_done + 1, {"payload": torch.zeros(1), "sha256": sha256(torch.zeros(1))}, keep=2)
     assert not [p for p in folder.iterdir() if p.name.startswith(TEMPORARY)]
+
+
+def test_a_checkpoint_gets_the_permissions_of_a_file_opened_normally(tmp_path):
+    path = save_checkpoint(tmp_path, 1, {"x": 1}, keep=1)
+    plain = tmp_path / "plain"
+    plain.write_bytes(b"")
+    assert path.stat().st_mode & 0o777 == plain.stat().st_mode & 0o777

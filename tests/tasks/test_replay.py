@@ -1,14 +1,26 @@
-"""The replay task: prequential scoring of PBGA and the baselines on the real robot log."""
+"""The replay task: prequential scoring of PBGA and the baselines on the real robot log,
+and its checkpoints: a replay stopped anywhere and resumed ends as the uninterrupted one."""
 
 from __future__ import annotations
+
+import hashlib
+import json
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
 
 import pytest
 import torch
 from hydra.errors import ConfigCompositionException
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
+import pbga_torch
 from pbga_torch.tasks import replay
 from pbga_torch.tasks.app import compose_config, task_module
+from pbga_torch.tasks.checkpoints import checkpoint_paths, load_latest
 from pbga_torch.tasks.settings import ConfigError
 from pbga_torch.tracking.tensorboard import NullLogger, TensorBoardLogger
 
@@ -125,3 +137,160 @@ def test_a_stretch_beyond_the_log_is_an_error_naming_it(tmp_path):
         ConfigError, match=r"task.start=1000, task.pairs=200: the log .* has only 1091 pairs at task.stride=5"
     ):
         replay.run(replay_settings("task.start=1000", "task.pairs=200"), NullLogger(), tmp_path)
+
+
+#: A replay of under a second: 30 pairs through a memory of 10 (so FIFO wraps), checkpointed
+#: every 7 pairs, so that a stop between checkpoints shows.
+SHORT = [
+    "task=replay",
+    "progress=none",
+    "task.pairs=30",
+    "task.memory_capacity=10",
+    "task.generations_per_pair=2",
+    "pbga.population=20",
+    "checkpoint.every=7",
+    "checkpoint.keep=2",
+]
+#: The files whose bytes must not depend on interruptions (the figure holds PBGA's predictions).
+RESULTS = ("replay_table.md", "replay_predictions.png")
+
+
+def fingerprint(value: Any) -> str:
+    """A hash of nested dicts, lists, dataclasses, tensors and plain values, by content."""
+    digest = hashlib.sha256()
+
+    def feed(item: Any) -> None:
+        if isinstance(item, torch.Tensor):
+            digest.update(f"tensor{item.dtype}{list(item.shape)}".encode())
+            digest.update(item.detach().cpu().numpy().tobytes())
+        elif isinstance(item, dict):
+            for key in sorted(item, key=str):
+                digest.update(f"key{key!r}".encode())
+                feed(item[key])
+        elif isinstance(item, (list, tuple)):
+            digest.update(f"seq{len(item)}".encode())
+            for element in item:
+                feed(element)
+        elif hasattr(item, "__dataclass_fields__"):
+            feed(vars(item))
+        else:
+            digest.update(repr(item).encode())
+
+    feed(value)
+    return digest.hexdigest()
+
+
+def digest(folder: Path) -> dict[str, str]:
+    """The summary without its timing, the result files, and the final checkpoint's
+    learners (every engine's population, errors and generator, the MLP's weights and
+    Adam's moments), memory and predictions, timing left out."""
+    summary = json.loads((folder / "summary.json").read_text())
+    summary.pop("learning_seconds")
+    final = load_latest(folder)
+    assert Path(final["path"]).name == "iteration_0000029.pt"
+    final["run"].seconds = None
+    found = {name: hashlib.sha256((folder / name).read_bytes()).hexdigest() for name in RESULTS}
+    return {
+        **found,
+        "summary": json.dumps(summary, sort_keys=True),
+        "pbga": fingerprint(final["learners"]["pbga"]),
+        "learners": fingerprint(final["learners"]),
+        "memory": fingerprint(final["memory"]),
+        "run": fingerprint(final["run"]),
+    }
+
+
+def run_in_process(folder: Path, overrides: list[str], checkpoint: dict | None = None) -> None:
+    summary = replay.run(replay.settings(compose_config(overrides)), NullLogger(), folder, checkpoint)
+    (folder / "summary.json").write_text(json.dumps(summary))
+
+
+def stopped_at(monkeypatch: pytest.MonkeyPatch, pair: int, sig: signal.Signals) -> None:
+    """Send ``sig`` to this process while pair ``pair`` is streamed, before it is stored."""
+    real_step = replay.prequential_step
+
+    def interrupted(learners, memory, inputs, targets, state, logger):
+        if state.pairs == pair:
+            os.kill(os.getpid(), sig)
+        real_step(learners, memory, inputs, targets, state, logger)
+
+    monkeypatch.setattr(replay, "prequential_step", interrupted)
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory) -> dict[str, str]:
+    folder = tmp_path_factory.mktemp("whole")
+    run_in_process(folder, SHORT)
+    return digest(folder)
+
+
+@pytest.mark.parametrize(("stop_at", "sig"), [(0, signal.SIGINT), (9, signal.SIGTERM), (29, signal.SIGINT)])
+def test_a_replay_stopped_at_any_pair_and_resumed_ends_as_the_uninterrupted_one(
+    tmp_path, monkeypatch, uninterrupted, stop_at, sig
+):
+    """Ctrl-C or SIGTERM while a pair is streamed: the replay finishes that pair,
+    checkpoints it and stops; resumed, it ends byte for byte as the run that never stopped
+    (the first pair, one between checkpoints, the last one)."""
+    stopped_at(monkeypatch, stop_at, sig)
+    with pytest.raises(KeyboardInterrupt, match=f"after pair {stop_at}$"):
+        run_in_process(tmp_path, SHORT)
+    assert checkpoint_paths(tmp_path)[-1].name == f"iteration_{stop_at:07d}.pt"  # saved at the interruption
+    monkeypatch.undo()
+    run_in_process(tmp_path, SHORT, load_latest(tmp_path))
+    assert digest(tmp_path) == uninterrupted
+
+
+def test_a_damaged_newest_checkpoint_resumes_from_the_one_before_and_still_ends_the_same(
+    tmp_path, monkeypatch, uninterrupted, caplog
+):
+    stopped_at(monkeypatch, 16, signal.SIGTERM)
+    with pytest.raises(KeyboardInterrupt):
+        run_in_process(tmp_path, SHORT)
+    assert [p.name for p in checkpoint_paths(tmp_path)] == ["iteration_0000013.pt", "iteration_0000016.pt"]
+    newest = checkpoint_paths(tmp_path)[-1]
+    newest.write_bytes(newest.read_bytes()[:200])  # truncated, as a full disk would leave it
+    monkeypatch.undo()
+    checkpoint = load_latest(tmp_path)
+    assert "iteration_0000016.pt is damaged" in caplog.text
+    assert checkpoint["run"].pairs == 14 and checkpoint["step"] == 13
+    run_in_process(tmp_path, SHORT, checkpoint)
+    assert digest(tmp_path) == uninterrupted
+
+
+def test_a_replay_checkpoint_records_the_version_the_settings_and_the_position(tmp_path):
+    run_in_process(tmp_path, [*SHORT, "task.pairs=9"])
+    assert [p.name for p in checkpoint_paths(tmp_path)] == ["iteration_0000006.pt", "iteration_0000008.pt"]
+    state = load_latest(tmp_path)
+    assert state["version"] == pbga_torch.__version__
+    assert state["settings"]["task"]["pairs"] == 9 and state["settings"]["checkpoint"]["every"] == 7
+    assert "resume" not in state["settings"]
+    assert state["run"].pairs == 9 and not state["run"].predictions["pbga"].isnan().any()
+    assert set(state["learners"]) == set(replay.LEARNERS) and len(state["memory"]["inputs"]) == 10
+
+
+PBGA = Path(sys.executable).with_name("pbga")
+
+
+@pytest.mark.slow
+def test_the_app_resumes_a_replay_stopped_by_sigint_and_its_curves_hold_every_step_once(tmp_path, uninterrupted):
+    """``pbga resume=<folder>`` after Ctrl-C: the same results, and TensorBoard curves with
+    every step once (the writer purges from the step after the checkpoint's last pair)."""
+    folder = tmp_path / "run"
+    first = [*SHORT[:1], *SHORT[2:], "progress=log", "progress_every=1", f"hydra.run.dir={folder}"]
+    process = subprocess.Popen([str(PBGA), *first], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    for line in process.stdout:
+        if "replay 12/30" in line:
+            process.send_signal(signal.SIGINT)
+            break
+    output = process.communicate(timeout=120)[0]
+    assert process.returncode != 0 and "after pair" in output, output[-3000:]
+    assert not (folder / "summary.json").exists()
+    resumed = subprocess.run(
+        [str(PBGA), f"resume={folder}", "progress=none"], capture_output=True, text=True, timeout=120
+    )
+    assert resumed.returncode == 0, resumed.stderr[-3000:]
+    assert digest(folder) == uninterrupted
+    events = EventAccumulator(str(folder / "tensorboard")).Reload()
+    assert [e.step for e in events.Scalars("replay/prequential_mse/pbga")] == list(range(1, 30))
+    assert [e.step for e in events.Scalars("replay/pbga_modules")] == list(range(30))
+    assert [e.step for e in events.Scalars("reliability/skipped_rows")] == [0]

@@ -1,0 +1,190 @@
+"""Evaluation episodes that cannot be gamed, their intervals, and the baselines."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from pbga_torch.envs import hermes, pioneer
+from pbga_torch.envs.hermes import HermesEnv
+from pbga_torch.envs.pioneer import PioneerEnv
+from pbga_torch.mdb import Body, action_to_unit
+from pbga_torch.mdb.evaluation import (
+    BASELINES,
+    Episode,
+    Evaluation,
+    baseline_policies,
+    bootstrap_interval,
+    evaluate,
+    run_episode,
+    wilson_interval,
+)
+
+
+class Corridor(gym.Env):
+    """A robot on a line in [0, 1], moving up to 0.1 per period; the walls are at both
+    ends (touching one is a collision), the objective is within 0.05 of 0.5, and the
+    satisfaction rises towards the right wall, so that a policy that only wanted
+    satisfaction per step would drive into it."""
+
+    period = 0.5
+    observation_space = gym.spaces.Box(0.0, 1.0, (1,), np.float32)
+    action_space = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.position = self.np_random.uniform(0.6, 0.8)
+        return self._observe()
+
+    def step(self, action):
+        self.position = float(np.clip(self.position + 0.1 * np.clip(action[0], -1, 1), 0.0, 1.0))
+        obs, info = self._observe()
+        return obs, 0.0, info["collision"] or info["reached"], False, info
+
+    def _observe(self):
+        at_wall = self.position in (0.0, 1.0)
+        return np.array([self.position], np.float32), {"collision": at_wall, "reached": abs(self.position - 0.5) < 0.05}
+
+
+def towards_wall(observation):
+    return observation[..., 0]
+
+
+CORRIDOR = Body((0,), 1, towards_wall, success="reached")
+RIGHT, STILL, LEFT = (lambda episode, a=a: lambda observation: np.array([a]) for a in (1.0, 0.5, 0.0))
+
+
+def test_a_collision_ends_the_episode_as_a_failure_scoring_zero_for_the_rest():
+    crash = evaluate(RIGHT, Corridor(), CORRIDOR, episodes=10, max_steps=20, seed=0)
+    still = evaluate(STILL, Corridor(), CORRIDOR, episodes=10, max_steps=20, seed=0)
+    assert crash.collisions == 10 and crash.success == 0.0 and crash.steps < 5
+    assert still.collisions == 0 and still.steps == 20
+    # per step, crashing scored more (0.8-1.0 against 0.6-0.8); over the episode, far less
+    assert crash.satisfaction < 0.25 < 0.6 < still.satisfaction
+
+
+def test_reaching_the_objective_ends_the_episode_keeping_its_satisfaction():
+    episode = run_episode(LEFT(0), Corridor(), CORRIDOR, seed=0, max_steps=20)
+    assert episode.success and not episode.collision and episode.steps <= 4
+    assert episode.satisfaction > 0.45  # the remaining steps score the objective's 0.45-0.55
+
+
+def test_a_kept_condition_succeeds_only_over_a_whole_episode_without_collision():
+    class Hold(Corridor):
+        """Starts on the objective and only a collision ends an episode."""
+
+        def reset(self, *, seed=None, options=None):
+            super().reset(seed=seed)
+            self.position = 0.5
+            return self._observe()
+
+        def step(self, action):
+            obs, reward, _, truncated, info = super().step(action)
+            return obs, reward, info["collision"], truncated, info
+
+    kept = Body((0,), 1, towards_wall, success="reached", success_share=0.5)
+    assert run_episode(STILL(0), Hold(), kept, seed=0, max_steps=20).success
+    assert not run_episode(RIGHT(0), Hold(), kept, seed=0, max_steps=20).success  # leaves it, crashes
+    slow_right = lambda observation: np.array([0.55])  # noqa: E731  (away at 0.01 per step: kept 5 of 20)
+    assert not run_episode(slow_right, Hold(), kept, seed=0, max_steps=20).success
+
+
+def test_faults_end_an_episode_and_are_counted_apart():
+    class Glitching(Corridor):
+        def step(self, action):
+            _, reward, terminated, truncated, info = super().step(action)
+            return np.array([np.nan], np.float32), reward, terminated, truncated, info
+
+    result = evaluate(STILL, Glitching(), CORRIDOR, episodes=3, max_steps=20, seed=0)
+    assert result.faults == 3 and result.collisions == 0 and result.satisfaction == 0.0 and result.steps == 1
+
+
+def test_wilson_interval_known_values_and_edges():
+    assert wilson_interval(5, 10) == pytest.approx((0.2366, 0.7634), abs=1e-4)
+    low, high = wilson_interval(50, 50)
+    assert high == 1.0 and 0.92 < low < 0.93
+    assert wilson_interval(0, 50)[0] == pytest.approx(0.0, abs=1e-12)
+
+
+def test_bootstrap_interval_holds_the_mean_and_narrows_with_more_episodes():
+    rng = np.random.default_rng(0)
+    few, many = rng.uniform(0, 1, 10), rng.uniform(0, 1, 1000)
+    low, high = bootstrap_interval(few)
+    assert low < few.mean() < high
+    assert np.subtract(*bootstrap_interval(many)[::-1]) < 0.3 * (high - low)
+    assert bootstrap_interval(few) == (low, high)  # reproducible
+
+
+def test_an_evaluation_reports_its_intervals_and_no_success_without_a_success_key():
+    episodes = [Episode(k % 2 == 0, 0.1 * k, False, False, 10) for k in range(10)]
+    with_key, without = Evaluation.of(episodes, 3, True), Evaluation.of(episodes, 3, False)
+    assert with_key.success == 0.5 and with_key.success_interval == wilson_interval(5, 10)
+    assert without.success is None and without.success_interval is None
+    assert with_key.satisfaction_interval[0] < 0.45 < with_key.satisfaction_interval[1]
+
+
+def test_the_baselines_play_the_same_way_on_the_same_episodes():
+    policies = baseline_policies(1, [1.0], lambda observation: np.array([-1.0]), seed=4)
+    assert tuple(policies) == BASELINES
+    random_runs = [evaluate(policies["random"], Corridor(), CORRIDOR, 5, 20, seed=0) for _ in range(2)]
+    assert random_runs[0] == random_runs[1]
+    assert policies["straight"](0)(np.zeros(1)).tolist() == [1.0]
+    assert policies["hand_controller"](0)(np.zeros(1)).tolist() == [0.0]
+    with pytest.raises(ValueError, match=r"straight action must have 2 entries, got \[1.0\]"):
+        baseline_policies(2, [1.0], lambda observation: np.zeros(2), seed=0)
+
+
+HERMES = Body((0, 1), 1, hermes.satisfaction, success="reached", circular=(1,))
+PIONEER = Body((0, 1, 2, 3), 2, pioneer.satisfaction, (20, 21), success="wall_in_range", success_share=0.75)
+ROBOTS = {
+    "hermes": (HermesEnv, HERMES, [0.0], hermes.hand_controller),
+    "pioneer": (PioneerEnv, PIONEER, [1.0, 0.0], pioneer.hand_controller),
+}
+
+
+def baselines_on(robot: str, episodes: int) -> dict[str, Evaluation]:
+    make_env, body, straight, controller = ROBOTS[robot]
+    policies = baseline_policies(body.n_actions, straight, controller, seed=0)
+    env = make_env()
+    return {name: evaluate(policy, env, body, episodes, 100, 1_000_000) for name, policy in policies.items()}
+
+
+@pytest.fixture(scope="module", params=["hermes", "pioneer"])
+def ten_episodes(request):
+    """The baselines on the first 10 evaluation episodes of seed 0, on each robot."""
+    return request.param, baselines_on(request.param, 10)
+
+
+def test_the_hand_controller_beats_random_and_straight_actions(ten_episodes):
+    _, results = ten_episodes
+    hand, others = results["hand_controller"], (results["random"], results["straight"])
+    assert hand.collisions <= 1 and results["straight"].collisions >= 8
+    assert hand.success >= 0.7 and all(hand.success >= r.success + 0.5 for r in others)
+    assert all(hand.satisfaction >= r.satisfaction + 0.15 for r in others)
+
+
+def test_the_inverted_hand_controller_does_worse(ten_episodes):
+    """The comparison above can fail: steering the wrong way loses the objective (Hermes)
+    or the wall (Pioneer)."""
+    robot, results = ten_episodes
+    make_env, body, _, controller = ROBOTS[robot]
+    flip = np.array([-1.0]) if robot == "hermes" else np.array([1.0, -1.0])
+    inverted = evaluate(
+        lambda episode: lambda observation: action_to_unit(flip * controller(observation)),
+        make_env(),
+        body,
+        10,
+        100,
+        1_000_000,
+    )
+    assert inverted.success <= results["hand_controller"].success - 0.5
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("robot", ["hermes", "pioneer"])
+def test_the_baselines_over_50_episodes(robot):
+    results = baselines_on(robot, 50)
+    hand = results["hand_controller"]
+    assert hand.collisions <= 5 and hand.success >= 0.7
+    assert all(hand.success >= r.success + 0.6 for r in (results["random"], results["straight"]))
