@@ -1,5 +1,6 @@
-# Hermes II hexapod walking to a beacon (pbga_torch.envs.hermes).
-# World model: (distance, angle, turn) -> (next distance, next angle).
+# Hermes II hexapod walking to a beacon past three box obstacles (pbga_torch.envs.hermes).
+# World model: (distance, angle, IR left, IR front, IR right, turn) -> the next five.
+# `robot=hermes_paper` is the paper's task: distance and angle only, no obstacles.
 name: hermes
 env: pbga_torch/Hermes-v0
 env_kwargs:
@@ -8,12 +9,15 @@ env_kwargs:
   distance_noise: 0.0
   angle_noise: 0.0
   reach_radius: 0.2
-perception: pbga_torch.envs.hermes.WORLD_MODEL_PERCEPTION
-perception_names: [distance, angle]
+  terminate_on_collision: true
+  obstacles: true
+perception: pbga_torch.envs.hermes.OBSTACLE_PERCEPTION
+perception_names: [distance, angle, ir_left, ir_front, ir_right]
 action_feedback: null
-# Satisfaction: closeness to the objective, more when facing it.
+# Satisfaction: closeness to the objective, more when facing it, falling to 0 as the
+# nearest virtual IR reading goes below 0.15 m.
 satisfaction:
-  _target_: pbga_torch.envs.hermes.satisfaction
+  _target_: pbga_torch.envs.hermes.obstacle_satisfaction
   _partial_: true
 success: reached
 success_share: null

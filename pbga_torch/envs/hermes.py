@@ -7,7 +7,7 @@ Action: ``Box(-1, 1, (1,))``, the amount of turn held for one interaction period
 (``period`` s): 0 walks straight, +1 turns in place to the left
 (counter-clockwise seen from above), -1 to the right, values between curve.
 
-Observation: ``Box(0, 1, (8,), float32)``
+Observation: ``Box(0, 1, (11,), float32)``
 
 ====  ==========================================================================
 0     distance to the objective / arena diagonal (:attr:`HermesEnv.max_distance`)
@@ -15,7 +15,13 @@ Observation: ``Box(0, 1, (8,), float32)``
       0.5 to the left
 2-7   IR range / :data:`IR_MAX_RANGE`, legs front-left, middle-left, rear-left,
       front-right, middle-right, rear-right (1.0: nothing within range)
+8-10  virtual IR sensors left, front, right: the minimum of the front-left and
+      middle-left readings, of the two front ones, of the front-right and
+      middle-right ones (:data:`VIRTUAL_IR`)
 ====  ==========================================================================
+
+The arena has three box obstacles (``obstacles=False`` removes them, leaving an open
+arena where the objective is always reached by turning and walking).
 
 Distance and angle come from a virtual sensor with Gaussian noise
 (``distance_noise`` m, ``angle_noise`` rad standard deviations); ``info`` holds the
@@ -26,10 +32,16 @@ objective is reached or, with ``terminate_on_collision``, when the robot touches
 wall or an obstacle, and truncates after ``max_steps`` steps. The reward is
 :func:`satisfaction`.
 
-For the Multilevel Darwinist Brain: the world model maps
-``world_model_perception(obs)`` (distance, angle) and ``pbga_torch.mdb.action_to_unit(turn)``
-to the next ``world_model_perception``; the satisfaction model predicts
-:func:`satisfaction`. Every one of these lies in [0, 1].
+For the Multilevel Darwinist Brain, two tasks:
+
+- the paper's: the world model maps ``world_model_perception(obs)`` (distance, angle,
+  :data:`WORLD_MODEL_PERCEPTION`) and ``pbga_torch.mdb.action_to_unit(turn)`` to the next
+  ``world_model_perception``; the satisfaction is :func:`satisfaction`;
+- with obstacles: the perception adds the virtual IR sensors
+  (:data:`OBSTACLE_PERCEPTION`: distance, angle, left, front, right), and the
+  satisfaction, :func:`obstacle_satisfaction`, falls to 0 as the robot nears an obstacle.
+
+Every one of these lies in [0, 1].
 
 ``reset(options=...)`` accepts ``"pose": (x, y, yaw)`` and ``"objective": (x, y)``
 to place the robot and the beacon instead of sampling them.
@@ -44,13 +56,18 @@ from pbga_torch.envs.mujoco_model import RobotEnv, rangefinder_distances, unit_i
 
 __all__ = [
     "ANGLE",
+    "CLEARANCE",
     "DISTANCE",
     "IR_MAX_RANGE",
     "IR_SENSORS",
     "LEGS",
+    "OBSTACLES",
+    "OBSTACLE_PERCEPTION",
+    "VIRTUAL_IR",
     "WORLD_MODEL_PERCEPTION",
     "HermesEnv",
     "hand_controller",
+    "obstacle_satisfaction",
     "satisfaction",
     "tripod_gait",
     "world_model_perception",
@@ -60,6 +77,12 @@ DISTANCE = 0
 ANGLE = 1
 WORLD_MODEL_PERCEPTION = slice(0, 2)
 IR_SENSORS = slice(2, 8)
+VIRTUAL_IR = slice(8, 11)
+OBSTACLE_PERCEPTION = (DISTANCE, ANGLE, 8, 9, 10)
+#: Obstacle geoms of ``hermes.xml`` (``HermesEnv(obstacles=False)`` removes them).
+OBSTACLES = ("obstacle_0", "obstacle_1", "obstacle_2")
+#: :func:`obstacle_satisfaction` is cut below this virtual IR reading (0.15 m).
+CLEARANCE = 0.3
 
 LEGS = ("fl", "ml", "rl", "fr", "mr", "rr")
 IR_MAX_RANGE = 0.5
@@ -104,14 +127,22 @@ def satisfaction(obs: ArrayLike) -> ArrayLike:
     """Closeness to the objective in [0, 1]: (1 - distance) * (1 - |angle| / (2 pi)).
 
     1 on the objective facing it, half of the closeness when facing away, 0 at the
-    arena diagonal. ``obs`` has shape (..., 8); works on numpy arrays and tensors.
+    arena diagonal. ``obs`` has shape (..., 11); works on numpy arrays and tensors.
     """
     facing = 1 - abs(2 * obs[..., ANGLE] - 1)
     return (1 - obs[..., DISTANCE]) * (0.5 + 0.5 * facing)
 
 
+def obstacle_satisfaction(obs: ArrayLike) -> ArrayLike:
+    """:func:`satisfaction` times the clearance: the nearest virtual IR reading over
+    :data:`CLEARANCE`, at most 1, so it falls linearly to 0 from 0.15 m to touching.
+    ``obs`` has shape (..., 11); numpy arrays or tensors."""
+    nearest = np.minimum(np.minimum(obs[..., 8], obs[..., 9]), obs[..., 10])
+    return satisfaction(obs) * np.clip(nearest / CLEARANCE, 0.0, 1.0)
+
+
 def hand_controller(observation: np.ndarray) -> np.ndarray:
-    """A reactive rule, no learning: the turn ``[1]`` (float64) for one observation ``[8]``.
+    """A reactive rule, no learning: the turn ``[1]`` (float64) for one observation ``[11]``.
 
     With proximity p = sqrt(1 - IR reading) per leg (0: nothing within range, 1: touching;
     the square root reacts early), a side's proximity the largest of its front and middle
@@ -143,6 +174,7 @@ class HermesEnv(RobotEnv):
             as reaching it, in (0, 1].
         terminate_on_collision: end the episode when the robot touches a wall or an
             obstacle.
+        obstacles: the three box obstacles are in the arena (False: an open arena).
     """
 
     def __init__(
@@ -153,9 +185,11 @@ class HermesEnv(RobotEnv):
         angle_noise: float = 0.0,
         reach_radius: float = 0.2,
         terminate_on_collision: bool = True,
+        obstacles: bool = True,
         render_mode: str | None = None,
     ):
-        super().__init__("hermes.xml", period, max_steps, render_mode)
+        self.obstacles = Flag().check("obstacles", obstacles)
+        super().__init__("hermes.xml", period, max_steps, render_mode, without=() if obstacles else OBSTACLES)
         self.distance_noise = Real(0.0, 1.0).check("distance_noise", distance_noise)
         self.angle_noise = Real(0.0, np.pi).check("angle_noise", angle_noise)
         self.reach_radius = Real(0.0, 1.0, low_open=True).check("reach_radius", reach_radius)
@@ -165,7 +199,7 @@ class HermesEnv(RobotEnv):
         self._ir = self.sim.sensor_indices([f"ir_{leg}" for leg in LEGS])
         self._objective_site = self.sim.model.site("objective").id
         self.action_space = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
-        self.observation_space = gym.spaces.Box(0.0, 1.0, (8,), np.float32)
+        self.observation_space = gym.spaces.Box(0.0, 1.0, (11,), np.float32)
         self._gait_time = 0.0
 
     @property
@@ -216,12 +250,13 @@ class HermesEnv(RobotEnv):
         angle = float(wrap_angle(np.arctan2(goal_y - y, goal_x - x) - yaw))
         sensed_distance = distance + self.np_random.normal(0.0, self.distance_noise)
         sensed_angle = wrap_angle(angle + self.np_random.normal(0.0, self.angle_noise))
-        ir = rangefinder_distances(self.sim.data.sensordata[self._ir], IR_MAX_RANGE)
+        fl, ml, rl, fr, mr, rr = rangefinder_distances(self.sim.data.sensordata[self._ir], IR_MAX_RANGE) / IR_MAX_RANGE
         obs = np.concatenate(
             [
                 unit_interval([sensed_distance], 0.0, self.max_distance),
                 unit_interval([sensed_angle], -np.pi, np.pi),
-                ir / IR_MAX_RANGE,
+                [fl, ml, rl, fr, mr, rr],
+                [min(fl, ml), min(fl, fr), min(fr, mr)],
             ]
         ).astype(np.float32)
         reached = distance <= self.reach_radius

@@ -8,6 +8,7 @@ free area, every other world geom is an axis-aligned box (wall or obstacle), and
 the robot is the first body below the world, attached by a free joint.
 """
 
+from collections.abc import Sequence
 from importlib.resources import files
 from typing import Any, ClassVar
 
@@ -29,11 +30,18 @@ EXPLODING_SPEED = 1e3
 
 
 class RobotModel:
-    """A MuJoCo model and its data, with the arena geometry extracted."""
+    """A MuJoCo model and its data, with the arena geometry extracted; the geoms named in
+    ``without`` are removed from the model first."""
 
-    def __init__(self, filename: str):
+    def __init__(self, filename: str, without: Sequence[str] = ()):
         xml = files("pbga_torch.robots").joinpath(filename).read_text(encoding="utf-8")
-        self.model = mujoco.MjModel.from_xml_string(xml)
+        if without:
+            spec = mujoco.MjSpec.from_string(xml)
+            for name in without:
+                spec.delete(spec.geom(name))
+            self.model = spec.compile()
+        else:
+            self.model = mujoco.MjModel.from_xml_string(xml)
         self.data = mujoco.MjData(self.model)
         self.model.opt.disableflags |= _SENSORS_OFF
         world = self.model.geom_bodyid == 0
@@ -135,17 +143,20 @@ class RobotEnv(gym.Env):
             (``substeps``).
         max_steps: steps before truncation, in [1, 10**7].
         render_mode: only None (the environments do not render).
+        without: geoms of the model file to leave out (an arena's optional obstacles).
     """
 
     metadata: ClassVar[dict[str, list[str]]] = {"render_modes": []}
 
-    def __init__(self, model_file: str, period: float, max_steps: int, render_mode: str | None) -> None:
+    def __init__(
+        self, model_file: str, period: float, max_steps: int, render_mode: str | None, without: Sequence[str] = ()
+    ) -> None:
         self.period = Real(0.01, 10.0).check("period", period)
         self.max_steps = Integer(1, 10**7).check("max_steps", max_steps)
         if render_mode is not None:
             raise ValueError(f"render_mode must be None (no rendering), got {render_mode!r}")
         self.render_mode = None
-        self.sim = RobotModel(model_file)
+        self.sim = RobotModel(model_file, without)
         self.substeps = max(1, round(self.period / self.sim.timestep))
         self._steps = 0
         self._warnings = 0  # MuJoCo divergence warnings seen (see physics_fault)

@@ -86,6 +86,36 @@ def test_ir_sees_obstacle_in_front():
     assert np.all(away[front] == 1.0)
 
 
+def test_virtual_ir_sensors_are_the_nearest_of_their_legs():
+    env = HermesEnv()
+    box = env.sim.model.geom("obstacle_0")
+    facing, _ = env.reset(seed=0, options={"pose": (box.pos[0] - box.size[0] - 0.25, box.pos[1], 0.0)})
+    fl, ml, _, fr, mr, _ = facing[hermes.IR_SENSORS]
+    np.testing.assert_array_equal(facing[hermes.VIRTUAL_IR], [min(fl, ml), min(fl, fr), min(fr, mr)])
+    assert facing[9] < 0.6  # the front one sees the box
+
+
+def test_without_obstacles_the_arena_is_open():
+    env = HermesEnv(obstacles=False)
+    box = HermesEnv().sim.model.geom("obstacle_0")
+    facing, _ = env.reset(seed=0, options={"pose": (box.pos[0] - box.size[0] - 0.25, box.pos[1], 0.0)})
+    assert np.all(facing[hermes.IR_SENSORS] == 1.0) and len(env.sim.box_geoms) == 4
+    with pytest.raises(ValueError, match="obstacles must be true or false"):
+        HermesEnv(obstacles="no")
+
+
+def test_obstacle_satisfaction_falls_to_zero_near_an_obstacle():
+    clear = np.array([0.0, 0.5] + [1.0] * 9)
+    close = clear.copy()
+    close[9] = hermes.CLEARANCE / 2
+    touching = clear.copy()
+    touching[8] = 0.0
+    values = hermes.obstacle_satisfaction(np.stack([clear, close, touching]))
+    np.testing.assert_allclose(values, [1.0, 0.5, 0.0])
+    far = np.array([0.5, 0.5] + [1.0] * 9)
+    assert hermes.obstacle_satisfaction(far) == pytest.approx(hermes.satisfaction(far))
+
+
 def test_objective_reading_and_info():
     env = HermesEnv()
     x, y, _yaw = OPEN_POSE
@@ -120,13 +150,13 @@ def test_terminates_on_reaching_and_truncates():
 
 
 def test_satisfaction():
-    far_away = np.array([1.0, 0.0] + [1.0] * 6)
-    near_facing = np.array([0.0, 0.5] + [1.0] * 6)
-    near_behind = np.array([0.0, 1.0] + [1.0] * 6)
+    far_away = np.array([1.0, 0.0] + [1.0] * 9)
+    near_facing = np.array([0.0, 0.5] + [1.0] * 9)
+    near_behind = np.array([0.0, 1.0] + [1.0] * 9)
     assert hermes.satisfaction(near_facing) == 1.0
     assert hermes.satisfaction(near_behind) == 0.5
     assert hermes.satisfaction(far_away) == 0.0
-    batch = np.random.default_rng(0).uniform(0, 1, (100, 8))
+    batch = np.random.default_rng(0).uniform(0, 1, (100, 11))
     values = hermes.satisfaction(batch)
     assert values.shape == (100,) and np.all((values >= 0) & (values <= 1))
 
@@ -171,7 +201,7 @@ def test_hand_controller_turns_to_the_objective_and_away_from_obstacles():
     assert turn(0.3, blocked) > 0.5 and turn(-0.3, blocked) < -0.5
     action = hermes.hand_controller(observation())
     assert action.shape == (1,) and action.dtype == np.float64
-    random = np.random.default_rng(0).uniform(0.0, 1.0, (200, 8)).astype(np.float32)
+    random = np.random.default_rng(0).uniform(0.0, 1.0, (200, 11)).astype(np.float32)
     assert all(-1.0 <= hermes.hand_controller(obs)[0] <= 1.0 for obs in random)
 
 

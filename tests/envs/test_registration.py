@@ -9,7 +9,7 @@ from pbga_torch.envs.hermes import HermesEnv
 from pbga_torch.envs.pioneer import PioneerEnv
 
 ROBOTS = [
-    ("hermes.xml", HermesEnv, "pbga_torch/Hermes-v0", (8,), (1,)),
+    ("hermes.xml", HermesEnv, "pbga_torch/Hermes-v0", (11,), (1,)),
     ("pioneer.xml", PioneerEnv, "pbga_torch/Pioneer-v0", (22,), (2,)),
 ]
 

@@ -210,7 +210,7 @@ def test_body_needs_one_feedback_index_per_action():
 @pytest.mark.parametrize(
     ("env_id", "body", "obs_dim"),
     [
-        ("pbga_torch/Hermes-v0", Body((0, 1), 1, hermes.satisfaction, success="reached", circular=(1,)), 8),
+        ("pbga_torch/Hermes-v0", Body((0, 1), 1, hermes.satisfaction, success="reached", circular=(1,)), 11),
         ("pbga_torch/Pioneer-v0", Body((0, 1, 2, 3), 2, pioneer.satisfaction, (20, 21)), 22),
     ],
     ids=["hermes", "pioneer"],

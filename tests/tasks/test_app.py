@@ -57,12 +57,20 @@ def test_defaults_compose_into_checked_settings():
     settings = mdb.settings(cfg)
     assert cfg.task.name == "mdb" and cfg.task.subject == "hermes"
     assert settings.robot.name == "hermes" and settings.robot.success == "reached"
-    assert settings.robot.perception_indices == (0, 1)
+    assert settings.robot.perception_indices == (0, 1, 8, 9, 10)  # distance, angle, IR left, front, right
     assert settings.robot.body(settings.robot.make_env()).circular == (1,)
     assert settings.mdb.hidden == (8, 8) and settings.mdb.iterations == 200
     assert settings.pbga.population == 400
     assert (settings.run.seed, settings.run.device, settings.run.threads) == (0, "cpu", 1)
-    assert settings.robot.satisfaction(np.array([0.0, 0.5] + [1.0] * 6)) == pytest.approx(1.0)
+    assert settings.robot.satisfaction(np.array([0.0, 0.5] + [1.0] * 9)) == pytest.approx(1.0)
+    assert settings.robot.satisfaction(np.array([0.0, 0.5] + [1.0] * 7 + [0.0, 1.0])) == 0.0  # touching
+
+
+def test_the_papers_hermes_task_has_no_obstacles_and_perceives_distance_and_angle():
+    settings = mdb.settings(composed("robot=hermes_paper"))
+    env = settings.robot.make_env()
+    assert settings.robot.perception_indices == (0, 1) and not env.unwrapped.obstacles
+    assert len(env.unwrapped.sim.box_geoms) == 4  # the walls only
 
 
 def test_the_pioneer_reads_its_speeds_back_and_keeps_its_wall_distance():

@@ -1,0 +1,30 @@
+# Hermes II hexapod walking to a beacon, the paper's task (pbga_torch.envs.hermes), in
+# an open arena: the objective is always reached by turning and walking.
+# World model: (distance, angle, turn) -> (next distance, next angle).
+name: hermes_paper
+env: pbga_torch/Hermes-v0
+env_kwargs:
+  period: 0.5
+  max_steps: 400
+  distance_noise: 0.0
+  angle_noise: 0.0
+  reach_radius: 0.2
+  terminate_on_collision: true
+  obstacles: false
+perception: pbga_torch.envs.hermes.WORLD_MODEL_PERCEPTION
+perception_names: [distance, angle]
+action_feedback: null
+# Satisfaction: closeness to the objective, more when facing it.
+satisfaction:
+  _target_: pbga_torch.envs.hermes.satisfaction
+  _partial_: true
+success: reached
+success_share: null
+# The angle wraps around (0 and 1 are both straight behind).
+circular: pbga_torch.envs.hermes.ANGLE
+# Baselines on the same evaluation episodes: walking straight, and a hand-written
+# controller that turns towards the objective (and away from what the IR sensors see).
+straight: [0.0]
+hand_controller:
+  _target_: pbga_torch.envs.hermes.hand_controller
+  _partial_: true
