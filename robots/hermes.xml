@@ -14,7 +14,7 @@ capsules touch only walls and obstacles; robot geoms never touch each other.
 -->
 <mujoco model="hermes">
   <compiler angle="radian"/>
-  <option timestep="0.002" integrator="implicitfast"/>
+  <option timestep="0.004" integrator="implicitfast"/>
 
   <default>
     <geom contype="1" conaffinity="1" friction="1 0.005 0.0001"/>

@@ -42,6 +42,8 @@ class MDBConfig:
             and for the baselines (:mod:`pbga_torch.mdb.evaluation`).
         evaluation_steps: the steps every evaluation episode counts (>= 1): a collision
             ends it as a failure whose remaining steps score 0.
+        evaluation_workers: threads that play evaluation episodes side by side, each on
+            its own environment (>= 1); the results do not depend on it.
         trace_steps: steps of the final trajectory on which the world model's predictions
             are compared with the simulated perceptions (>= 2).
         bad_readings: an observation with NaN, inf or out-of-range readings: ``"skip"``
@@ -64,6 +66,7 @@ class MDBConfig:
     evaluation_every: int = setting(20, Integer(low=1))
     evaluation_episodes: int = setting(50, Integer(low=1))
     evaluation_steps: int = setting(100, Integer(low=1))
+    evaluation_workers: int = setting(2, Integer(low=1))
     trace_steps: int = setting(200, Integer(low=2))
     bad_readings: OnBadData = setting(OnBadData.skip, OneOf(OnBadData))
 

@@ -22,6 +22,7 @@ every iteration and every baseline meet the same start poses and objectives.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import gymnasium as gym
@@ -149,17 +150,34 @@ def run_episode(policy: Policy, env: gym.Env, body: Body, seed: int, max_steps: 
 
 def evaluate(
     policy: PolicyFactory,
-    env: gym.Env,
+    env: gym.Env | Sequence[gym.Env],
     body: Body,
     episodes: int,
     max_steps: int,
     seed: int,
     iteration: int | None = None,
 ) -> Evaluation:
-    """Play ``policy(k)`` on episode k (from ``env.reset(seed=seed + k)``) for k in
-    ``range(episodes)``, each of ``max_steps`` steps; ``iteration`` labels the result."""
-    played = [run_episode(policy(k), env, body, seed + k, max_steps) for k in range(episodes)]
-    return Evaluation.of(played, iteration, body.success is not None)
+    """Play ``policy(k)`` on episode k (from ``reset(seed=seed + k)``) for k in
+    ``range(episodes)``, each of ``max_steps`` steps; ``iteration`` labels the result.
+
+    Given several environments (built alike), their episodes are played side by side in
+    as many threads, each thread on its own environment (MuJoCo releases the GIL while it
+    steps); every episode starts from its own seeded reset, so the result is the same
+    whatever the number of environments."""
+    envs = [env] if isinstance(env, gym.Env) else list(env)
+
+    def play(worker: int) -> list[tuple[int, Episode]]:
+        own = range(worker, episodes, len(envs))
+        return [(k, run_episode(policy(k), envs[worker], body, seed + k, max_steps)) for k in own]
+
+    if len(envs) == 1:
+        played = play(0)
+    else:
+        with ThreadPoolExecutor(len(envs)) as pool:
+            played = [episode for chunk in pool.map(play, range(len(envs))) for episode in chunk]
+    return Evaluation.of(
+        [episode for _, episode in sorted(played, key=lambda e: e[0])], iteration, body.success is not None
+    )
 
 
 def greedy_policy(brain: MDB) -> PolicyFactory:

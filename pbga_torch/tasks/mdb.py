@@ -196,7 +196,8 @@ def run(
     """
     flush_denormals()
     robot_config, config, seed = settings.robot, settings.mdb, settings.run.seed
-    env, evaluation_env = robot_config.make_env(), robot_config.make_env()
+    env = robot_config.make_env()
+    evaluation_envs = [robot_config.make_env() for _ in range(config.evaluation_workers)]
     body = robot_config.body(env)
     brain = MDB(body, int(np.prod(env.observation_space.shape)), config, settings.pbga, seed, settings.run.device)
     robot = Robot(env, body, seed)
@@ -223,7 +224,7 @@ def run(
         for name, policy in policies.items():
             state.baselines[name] = evaluate(
                 policy,
-                evaluation_env,
+                evaluation_envs,
                 body,
                 config.evaluation_episodes,
                 config.evaluation_steps,
@@ -243,7 +244,7 @@ def run(
     ):
         progress.resume_at(brain.iterations)
         while brain.iterations < config.iterations:
-            _iterate(brain, robot, evaluation_env, state, logger, settings)
+            _iterate(brain, robot, evaluation_envs, state, logger, settings)
             due = brain.iterations % settings.checkpoint.every == 0 or brain.iterations == config.iterations
             if due or stop.requested:
                 save()
@@ -251,7 +252,7 @@ def run(
             if stop.requested:
                 raise KeyboardInterrupt(f"stopped by signal {stop.requested} after iteration {brain.iterations}")
     final = trace(
-        brain, Robot(evaluation_env, body, _evaluation_seed(seed) + config.evaluation_episodes), config.trace_steps
+        brain, Robot(evaluation_envs[0], body, _evaluation_seed(seed) + config.evaluation_episodes), config.trace_steps
     )
     model = brain.world_models.world_model()
     files = _write_results(output_dir, brain, model, robot_config, state, final, logger)
@@ -309,7 +310,12 @@ class RunState:
 
 
 def _iterate(
-    brain: MDB, robot: Robot, evaluation_env: gym.Env, state: RunState, logger: TensorBoardLogger, settings: MDBSettings
+    brain: MDB,
+    robot: Robot,
+    evaluation_envs: list[gym.Env],
+    state: RunState,
+    logger: TensorBoardLogger,
+    settings: MDBSettings,
 ) -> None:
     """One iteration of the loop, logged and recorded in ``state``, evaluated when due."""
     config = settings.mdb
@@ -326,7 +332,7 @@ def _iterate(
     if step == 1 or step % config.evaluation_every == 0 or step == config.iterations:
         evaluation = evaluate(
             greedy_policy(brain),
-            evaluation_env,
+            evaluation_envs,
             brain.body,
             config.evaluation_episodes,
             config.evaluation_steps,

@@ -188,3 +188,11 @@ def test_the_baselines_over_50_episodes(robot):
     hand = results["hand_controller"]
     assert hand.collisions <= 5 and hand.success >= 0.7
     assert all(hand.success >= r.success + 0.6 for r in (results["random"], results["straight"]))
+
+
+def test_episodes_played_side_by_side_give_the_same_evaluation():
+    _, body, straight, controller = ROBOTS["hermes"]
+    policy = baseline_policies(body.n_actions, straight, controller, seed=0)["random"]
+    alone = evaluate(policy, HermesEnv(), body, 6, 20, 1_000_000)
+    assert evaluate(policy, [HermesEnv(), HermesEnv()], body, 6, 20, 1_000_000) == alone
+    assert evaluate(policy, [HermesEnv() for _ in range(4)], body, 6, 20, 1_000_000) == alone
