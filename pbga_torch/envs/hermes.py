@@ -26,7 +26,7 @@ arena where the objective is always reached by turning and walking).
 Distance and angle come from a virtual sensor with Gaussian noise
 (``distance_noise`` m, ``angle_noise`` rad standard deviations); ``info`` holds the
 noise-free ``distance`` (m), ``angle`` (rad in [-pi, pi), positive to the left),
-``reached`` (distance within ``reach_radius``) and ``collision`` (a robot geom, leg or
+``position`` (x, y m), ``reached`` (distance within ``reach_radius``) and ``collision`` (a robot geom, leg or
 foot or torso, touching a wall or an obstacle). The episode terminates when the
 objective is reached or, with ``terminate_on_collision``, when the robot touches a
 wall or an obstacle, and truncates after ``max_steps`` steps. The reward is
@@ -260,4 +260,10 @@ class HermesEnv(RobotEnv):
             ]
         ).astype(np.float32)
         reached = distance <= self.reach_radius
-        return obs, {"distance": distance, "angle": angle, "reached": reached, "collision": self.sim.touching_boxes()}
+        return obs, {
+            "distance": distance,
+            "angle": angle,
+            "reached": reached,
+            "collision": self.sim.touching_boxes(),
+            "position": (x, y),
+        }

@@ -23,7 +23,8 @@ Each sonar measures from its mount on the chassis edge. The episode terminates
 when the robot touches a wall (with ``terminate_on_collision``; ``info["collision"]``
 reports it either way) and truncates after ``max_steps`` steps. ``info["wall_in_range"]``
 says whether the followed wall is within :data:`WALL_BAND` of ``wall_distance`` (between
-0.25 and 0.75 m at the default 0.5 m: the wall term of the satisfaction is above 0.5). The reward is
+0.25 and 0.75 m at the default 0.5 m: the wall term of the satisfaction is above 0.5),
+and ``info["position"]`` is the robot's (x, y) in m. The reward is
 :meth:`PioneerEnv.satisfaction`.
 
 For the Multilevel Darwinist Brain: the world model maps
@@ -204,4 +205,5 @@ class PioneerEnv(RobotEnv):
         obs = np.concatenate([virtual, sonars, speeds]).astype(np.float32)
         side_range = virtual[RIGHT if self.follow_side == "right" else LEFT] * SONAR_MAX_RANGE
         in_range = abs(side_range - self.wall_distance) <= WALL_BAND * self.wall_distance
-        return obs, {"collision": self.sim.touching_boxes(), "wall_in_range": bool(in_range)}
+        x, y, _ = self.sim.pose()
+        return obs, {"collision": self.sim.touching_boxes(), "wall_in_range": bool(in_range), "position": (x, y)}

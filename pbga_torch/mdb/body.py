@@ -121,6 +121,8 @@ class Transition:
         collision: the robot touched a wall or an obstacle (``info["collision"]``); its
             satisfaction is then 0, whatever the observation says, so that a crash is an
             experience the brain learns to avoid.
+        position: where the robot was after the step, (x, y) m (``info["position"]``;
+            None when the environment does not say), for path figures.
         fault: why the simulation failed at this step (``info["fault"]``), or None.
         bad_reading: what was wrong with the observation (NaN, inf, or outside the
             observation space), or None. A transition with either is not a pair to learn
@@ -134,6 +136,7 @@ class Transition:
     episode_end: bool
     success: bool
     collision: bool = False
+    position: tuple[float, float] | None = None
     fault: str | None = None
     bad_reading: str | None = None
 
@@ -200,7 +203,18 @@ class Robot:
         reading = None if fault is not None else bad_reading(observation, self.env.observation_space)
         if fault is not None or reading is not None:
             self.observation, _ = self.env.reset()
-            return Transition(perception, unit_action, perception, float("nan"), True, False, False, fault, reading)
+            return Transition(
+                perception,
+                unit_action,
+                perception,
+                float("nan"),
+                True,
+                False,
+                False,
+                info.get("position"),
+                fault,
+                reading,
+            )
         collision = bool(info.get("collision", False))
         satisfaction = 0.0 if collision else float(np.asarray(self.body.satisfaction(observation)))
         success = bool(info.get(self.body.success, False)) if self.body.success else False
@@ -215,4 +229,5 @@ class Robot:
             terminated or truncated,
             success,
             collision,
+            info.get("position"),
         )

@@ -41,6 +41,8 @@ PolicyFactory = Callable[[int], Policy]
 BASELINES = ("random", "straight", "hand_controller")
 #: Two-sided normal quantile of the 95% intervals.
 Z95 = 1.959963984540054
+#: How an episode ended, first match: success, collision, fault (else "timeout").
+OUTCOMES = ("success", "collision", "fault")
 #: Resamples of the bootstrap interval of the mean satisfaction (fixed generator).
 BOOTSTRAP_RESAMPLES = 2000
 
@@ -124,14 +126,55 @@ def bootstrap_interval(values: np.ndarray) -> tuple[float, float]:
     return float(low), float(high)
 
 
-def run_episode(policy: Policy, env: gym.Env, body: Body, seed: int, max_steps: int) -> Episode:
+@dataclass(frozen=True)
+class EpisodePath:
+    """Where the robot went in one evaluation episode, seen from above.
+
+    Attributes:
+        xy: ``[T + 1, 2]`` its planar position (m) at the start and after each step.
+        objective: the objective's position (m), None for a task without one.
+        outcome: ``"success"``, ``"collision"``, ``"fault"`` or ``"timeout"``.
+    """
+
+    xy: np.ndarray
+    objective: tuple[float, float] | None
+    outcome: str
+
+
+def record_paths(
+    policy: PolicyFactory, env: gym.Env, body: Body, episodes: int, max_steps: int, seed: int
+) -> list[EpisodePath]:
+    """The paths of the first ``episodes`` evaluation episodes (as :func:`evaluate` plays
+    them) in a :class:`~pbga_torch.envs.mujoco_model.RobotEnv`."""
+    paths = []
+    for k in range(episodes):
+        env.reset(seed=seed + k)  # the objective of the episode, placed by its reset
+        objective = getattr(env.unwrapped, "objective", None)
+        xy: list[tuple[float, float]] = []
+        episode = run_episode(policy(k), env, body, seed + k, max_steps, xy)
+        outcome = next(
+            (name for name, happened in zip(OUTCOMES, (episode.success, episode.collision, episode.fault)) if happened),
+            "timeout",
+        )
+        paths.append(EpisodePath(np.array(xy), objective, outcome))
+    return paths
+
+
+def run_episode(
+    policy: Policy, env: gym.Env, body: Body, seed: int, max_steps: int, path: list | None = None
+) -> Episode:
     """Play ``policy`` for one episode from ``env.reset(seed=seed)``, scored as the module
-    docstring says."""
+    docstring says; given a list ``path``, the robot's (x, y) is appended to it at the
+    start (``env.unwrapped.sim.pose()``) and after every step (``Transition.position``)."""
     robot = Robot(env, body, seed)
     scores = np.zeros(max_steps)
     kept = 0
+    if path is not None:
+        path.append(env.unwrapped.sim.pose()[:2])
     for step in range(max_steps):
         transition = robot.step(policy(robot.observation))
+        if path is not None and transition.position is not None:
+            path.append(transition.position)
         if not transition.usable:
             return Episode(False, float(scores.mean()), False, True, step + 1)
         scores[step] = transition.satisfaction

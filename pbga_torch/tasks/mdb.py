@@ -36,6 +36,7 @@ from pbga_torch.mdb import (
     greedy_policy,
     trace,
 )
+from pbga_torch.mdb.evaluation import EpisodePath, record_paths
 from pbga_torch.tasks.checkpoints import CheckpointConfig, deferred_interruptions, save_checkpoint, settings_record
 from pbga_torch.tasks.settings import ConfigError, RunConfig, checked, flush_denormals, run_config
 from pbga_torch.tasks.summary import numbers
@@ -45,6 +46,8 @@ from pbga_torch.tracking.tensorboard import TensorBoardLogger
 
 #: The groups the mdb task reads besides the app's own keys.
 GROUPS = ("robot", "mdb", "checkpoint", "resume")
+#: Evaluation episodes whose paths the path figure draws.
+PATH_EPISODES = 6
 #: The brain's three engines, as they are named in TensorBoard.
 ENGINES = ("world_model", "internal_model", "strategy")
 
@@ -221,6 +224,14 @@ def run(
 
     if not state.baselines:
         policies = baseline_policies(body.n_actions, robot_config.straight, robot_config.hand_controller, seed)
+        state.paths["hand_controller"] = record_paths(
+            policies["hand_controller"],
+            evaluation_envs[0],
+            body,
+            PATH_EPISODES,
+            config.evaluation_steps,
+            _evaluation_seed(seed),
+        )
         for name, policy in policies.items():
             state.baselines[name] = evaluate(
                 policy,
@@ -255,7 +266,7 @@ def run(
         brain, Robot(evaluation_envs[0], body, _evaluation_seed(seed) + config.evaluation_episodes), config.trace_steps
     )
     model = brain.world_models.world_model()
-    files = _write_results(output_dir, brain, model, robot_config, state, final, logger)
+    files = _write_results(output_dir, brain, model, robot_config, state, final, logger, evaluation_envs[0])
     return _summary(settings, brain, model, state, final, files)
 
 
@@ -297,6 +308,7 @@ class RunState:
         records: one per iteration done.
         evaluations: the evaluations so far.
         baselines: the baselines on the same evaluation episodes, by name.
+        paths: the paths of the first evaluation episodes, by who played them.
         first_model: the world model after the first iteration (the summary compares it
             with the final one).
         modules: the world model's modules as last logged.
@@ -305,6 +317,7 @@ class RunState:
     records: list[IterationRecord] = field(default_factory=list)
     evaluations: list[Evaluation] = field(default_factory=list)
     baselines: dict[str, Evaluation] = field(default_factory=dict)
+    paths: dict[str, list[EpisodePath]] = field(default_factory=dict)
     first_model: WorldModel | None = None
     modules: list[str] | None = None
 
@@ -340,6 +353,15 @@ def _iterate(
             iteration=step,
         )
         state.evaluations.append(evaluation)
+        if step == 1 or step == config.iterations:
+            state.paths[f"MDB after iteration {step}"] = record_paths(
+                greedy_policy(brain),
+                evaluation_envs[0],
+                brain.body,
+                PATH_EPISODES,
+                config.evaluation_steps,
+                _evaluation_seed(settings.run.seed),
+            )
         for prefix, scored in [("task", evaluation), *((f"baseline/{n}", e) for n, e in state.baselines.items())]:
             logger.log_scalars(
                 {
@@ -401,6 +423,7 @@ def _write_results(
     state: RunState,
     final: Trace,
     logger: TensorBoardLogger,
+    evaluation_env: gym.Env,
 ) -> dict[str, str]:
     records = state.records
     step = records[-1].index
@@ -444,6 +467,13 @@ def _write_results(
             if state.evaluations[0].success is not None or measure != "success"
         },
         f"{robot.name}: evaluations on {state.evaluations[0].episodes} fixed episodes (95% intervals)",
+    )
+    arena = evaluation_env.unwrapped.sim
+    drawn["paths"] = figures.paths(
+        arena.floor_half_size,
+        list(zip(arena.box_low, arena.box_high)),
+        {name: state.paths[name] for name in sorted(state.paths, key=lambda n: n == "hand_controller")},
+        f"{robot.name}: the first {PATH_EPISODES} evaluation episodes, seen from above",
     )
     for name in ("world_model", "internal_model", "strategy"):
         drawn[f"species_{name}"] = figures.species_area(

@@ -1,4 +1,5 @@
-"""Matplotlib figures of a run: speciation over time and world-model predictions.
+"""Matplotlib figures of a run: speciation over time, world-model predictions,
+evaluations against the baselines and the robot's paths.
 
 Figures are plain ``matplotlib.figure.Figure`` objects drawn by the Agg canvas, so no
 display and no pyplot state are involved; :func:`save_png` writes one to a file.
@@ -8,10 +9,13 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.patches import Rectangle
 
 
 def species_area(iterations: Sequence[int], species: Sequence[dict[str, int]], title: str) -> Figure:
@@ -121,6 +125,58 @@ def evaluations(
         axes.set_ylim(-0.02, 1.02)
     axes_list[0].legend(fontsize="small", loc="center left", bbox_to_anchor=(1.0, 0.5))
     axes_list[-1].set_xlabel("iteration")
+    figure.suptitle(title)
+    figure.tight_layout()
+    return figure
+
+
+def paths(
+    floor_half_size: Sequence[float],
+    boxes: Sequence[tuple[Sequence[float], Sequence[float]]],
+    panels: dict[str, Sequence[Any]],
+    title: str,
+) -> Figure:
+    """Top-down paths of evaluation episodes in the arena, one panel per set (the paper's
+    Figure 4: the first iterations against the last).
+
+    Args:
+        floor_half_size: (x, y) half sizes of the arena floor (m).
+        boxes: walls and obstacles, each as ((x_low, y_low), (x_high, y_high)) m.
+        panels: panel title -> :class:`~pbga_torch.mdb.evaluation.EpisodePath` objects
+            (``xy [T, 2]``, ``objective``, ``outcome``), drawn in the same colour per
+            episode index across panels.
+        title: the figure's title.
+    """
+    figure = _figure((5.2 * len(panels), 5.4))
+    axes_list = np.atleast_1d(figure.subplots(1, len(panels)))
+    half = np.asarray(floor_half_size, dtype=float)
+    ends = {"success": "*", "collision": "X", "fault": "s", "timeout": "o"}
+    for axes, (name, episodes) in zip(axes_list, panels.items()):
+        axes.add_patch(Rectangle(-half, *(2 * half), facecolor="0.96", edgecolor="none"))
+        for low, high in boxes:
+            low, high = np.asarray(low, dtype=float), np.asarray(high, dtype=float)
+            axes.add_patch(Rectangle(low, *(high - low), facecolor="0.45", edgecolor="none"))
+        for k, episode in enumerate(episodes):
+            colour = f"C{k % 10}"
+            if episode.objective is not None:
+                axes.plot(*episode.objective, marker="P", markersize=11, color=colour, markeredgecolor="black")
+            axes.plot(episode.xy[:, 0], episode.xy[:, 1], color=colour, linewidth=1.4)
+            axes.plot(*episode.xy[0], marker="o", markersize=4, color=colour)
+            axes.plot(
+                *episode.xy[-1], marker=ends[episode.outcome], markersize=9, color=colour, markeredgecolor="black"
+            )
+        outcomes = [e.outcome for e in episodes]
+        counts = ", ".join(f"{outcomes.count(o)} {o}" for o in ends if o in outcomes)
+        axes.set_title(f"{name}\n{counts}", fontsize="medium")
+        axes.set_xlim(-half[0] - 0.1, half[0] + 0.1)
+        axes.set_ylim(-half[1] - 0.1, half[1] + 0.1)
+        axes.set_aspect("equal")
+        axes.set_xlabel("x (m)")
+    axes_list[0].set_ylabel("y (m)")
+    legend = [Line2D([], [], marker="P", color="0.3", linestyle="", label="objective")] + [
+        Line2D([], [], marker=m, color="0.3", linestyle="", label=o) for o, m in ends.items()
+    ]
+    axes_list[-1].legend(handles=legend, fontsize="small", loc="center left", bbox_to_anchor=(1.0, 0.5))
     figure.suptitle(title)
     figure.tight_layout()
     return figure

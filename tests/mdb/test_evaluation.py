@@ -17,6 +17,7 @@ from pbga_torch.mdb.evaluation import (
     baseline_policies,
     bootstrap_interval,
     evaluate,
+    record_paths,
     run_episode,
     wilson_interval,
 )
@@ -196,3 +197,20 @@ def test_episodes_played_side_by_side_give_the_same_evaluation():
     alone = evaluate(policy, HermesEnv(), body, 6, 20, 1_000_000)
     assert evaluate(policy, [HermesEnv(), HermesEnv()], body, 6, 20, 1_000_000) == alone
     assert evaluate(policy, [HermesEnv() for _ in range(4)], body, 6, 20, 1_000_000) == alone
+
+
+def test_recorded_paths_follow_the_episode_from_its_start_to_the_objective():
+    env = HermesEnv()
+    _, body, straight, controller = ROBOTS["hermes"]
+    policy = baseline_policies(body.n_actions, straight, controller, seed=0)["hand_controller"]
+    paths = record_paths(policy, env, body, 3, 100, 1_000_000)
+    played = [run_episode(policy(k), env, body, 1_000_000 + k, 100) for k in range(3)]
+    for path, episode, k in zip(paths, played, range(3)):
+        assert len(path.xy) == episode.steps + 1
+        env.reset(seed=1_000_000 + k)
+        assert tuple(path.xy[0]) == env.unwrapped.sim.pose()[:2] and path.objective == env.unwrapped.objective
+        if path.outcome == "success":
+            assert np.hypot(*(path.xy[-1] - path.objective)) <= env.unwrapped.reach_radius
+    assert [p.outcome for p in paths] == [
+        "success" if e.success else "collision" if e.collision else "timeout" for e in played
+    ]

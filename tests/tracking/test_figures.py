@@ -1,0 +1,34 @@
+"""The run's figures: what each draws, checked on the artists of the figure."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pbga_torch.mdb.evaluation import EpisodePath
+from pbga_torch.tracking import figures
+
+
+def test_the_path_figure_draws_the_arena_and_each_episode_per_panel(tmp_path):
+    episodes = [
+        EpisodePath(np.array([[0.0, 0.0], [0.1, 0.0], [0.2, 0.1]]), (0.3, 0.1), "success"),
+        EpisodePath(np.array([[0.5, 0.5], [0.6, 0.6]]), (0.0, -0.5), "collision"),
+    ]
+    boxes = [((-1.3, 1.2), (1.3, 1.3)), ((0.4, 0.2), (0.7, 0.7))]
+    figure = figures.paths((1.2, 1.2), boxes, {"first": episodes, "last": episodes[:1]}, "hermes")
+    first, last = figure.axes[:2]
+    assert len(first.patches) == 1 + len(boxes)  # the floor and every box
+    path_lines = [line for line in first.lines if len(line.get_xdata()) > 1]
+    assert [len(line.get_xdata()) for line in path_lines] == [3, 2]
+    assert first.get_title() == "first\n1 success, 1 collision" and last.get_title() == "last\n1 success"
+    assert figures.save_png(figure, tmp_path / "paths.png").stat().st_size > 10_000
+
+
+def test_the_evaluation_figure_draws_intervals_and_a_line_per_baseline():
+    panels = {
+        "success": ([0.0, 0.5], [(0.0, 0.1), (0.3, 0.7)], {"random": 0.1, "hand_controller": 0.9}),
+        "satisfaction": ([0.4, 0.6], [(0.35, 0.45), (0.55, 0.65)], {"random": 0.2, "hand_controller": 0.7}),
+    }
+    figure = figures.evaluations([1, 20], panels, "hermes")
+    success = figure.axes[0]
+    assert len(success.collections) == 1  # the interval band
+    assert sorted(line.get_ydata()[0] for line in success.lines if line.get_label() != "MDB") == [0.1, 0.9]
