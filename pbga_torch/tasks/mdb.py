@@ -214,7 +214,11 @@ def run(
         {
             "task": {
                 "satisfaction": [r"^mdb/satisfaction", r"^mdb/predicted_satisfaction", r"^task/satisfaction"],
-                "evaluation: satisfaction": [r"^task/satisfaction", r"^baseline/.*/satisfaction"],
+                "evaluation: satisfaction": [
+                    r"^task/satisfaction$",
+                    r"^task/predicted_satisfaction",
+                    r"^baseline/.*/satisfaction",
+                ],
                 "evaluation: success": [r"^task/success", r"^baseline/.*/success"],
                 "evaluation: collisions": [r"^task/collisions", r"^baseline/.*/collisions"],
                 "real-time factor": [r"^time/real_time_factor"],
@@ -353,6 +357,11 @@ def _iterate(
             iteration=step,
         )
         state.evaluations.append(evaluation)
+        predicted = iteration.evolution.predicted_satisfaction
+        logger.log_scalars(
+            {"task/predicted_satisfaction": predicted, "task/satisfaction_gap": predicted - evaluation.satisfaction},
+            step,
+        )
         if step == 1 or step == config.iterations:
             state.paths[f"MDB after iteration {step}"] = record_paths(
                 greedy_policy(brain),
@@ -517,6 +526,8 @@ def _summary(
             "satisfaction_first": evaluations[0].satisfaction,
             "satisfaction_last": evaluations[-1].satisfaction,
             "collisions_last": evaluations[-1].collisions,
+            # what the strategy's rollouts promised, less what its evaluation achieved
+            "satisfaction_gap_last": last.predicted_satisfaction - evaluations[-1].satisfaction,
             "training_collisions": brain.collisions,
             **{f"{name}_success": b.success for name, b in state.baselines.items() if b.success is not None},
             **{f"{name}_satisfaction": b.satisfaction for name, b in state.baselines.items()},
@@ -533,6 +544,8 @@ def _summary(
             "memory_mse_first_model": dict(zip(names, _memory_mse(first_model, brain.memory))),
             "memory_mse_final_model": dict(zip(names, _memory_mse(model, brain.memory))),
             "trace_mse": dict(zip(names, final.errors.tolist())),
+            "trace_horizon": final.horizon,
+            "trace_mse_at_horizon": dict(zip(names, final.horizon_errors.tolist())),
         },
         "internal_model": {
             "modules": brain.internal_models.world_model().describe(),
