@@ -19,6 +19,11 @@ progress: auto
 progress_every: 20
 
 hydra:
+  # The app is `pbga`: its log file is pbga.log and `pbga --help` says so.
+  job:
+    name: pbga
+  help:
+    app_name: pbga
   run:
     # A resumed run (resume=<run folder>) finishes in its own folder.
     dir: ${pbga_run_dir:${oc.select:resume,null},outputs/${task.name}/${task.subject}/${now:%Y-%m-%d_%H-%M-%S}}

@@ -189,7 +189,7 @@ def main(cfg: DictConfig) -> None:
         # A bad setting is the user's to mend: its message, not a traceback, and no run
         # folder left behind with nothing in it but Hydra's record of the attempt.
         print(f"pbga: error: {error}", file=sys.stderr)
-        if cfg.get("resume") is None and {p.name for p in output_dir.iterdir()} <= {".hydra", "app.log"}:
+        if cfg.get("resume") is None and {p.name for p in output_dir.iterdir()} <= {".hydra", "pbga.log"}:
             shutil.rmtree(output_dir, ignore_errors=True)
         raise SystemExit(2) from None
     torch.set_num_threads(run_config(cfg).threads)

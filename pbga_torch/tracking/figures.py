@@ -12,32 +12,55 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from matplotlib import colormaps
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Rectangle
 
 
-def species_area(iterations: Sequence[int], species: Sequence[dict[str, int]], title: str) -> Figure:
-    """Stacked area of the individuals of each output pattern over time.
+def species_area(
+    iterations: Sequence[int],
+    species: Sequence[dict[str, int]],
+    title: str,
+    output_names: Sequence[str] | None = None,
+) -> Figure:
+    """Stacked area of the individuals of each output pattern over time, each pattern in a
+    colour of its own (up to 20 from ``tab20``, more from an even sampling of ``turbo``).
 
     Args:
         iterations: ``[T]`` the x axis.
         species: ``[T]`` counts per output pattern (``GenerationStats.species``).
         title: the figure's title.
+        output_names: a name per output; a pattern is then labelled by the outputs it
+            expresses (``distance+angle``; ``none`` for none), else by its bits.
     """
     patterns = sorted({p for counts in species for p in counts}, key=lambda p: (p.count("1"), p))
     counts = np.array([[c.get(p, 0) for c in species] for p in patterns])
+    colours = (
+        colormaps["tab20"](np.arange(len(patterns)))
+        if len(patterns) <= 20
+        else (colormaps["turbo"](np.linspace(0.0, 1.0, len(patterns))))
+    )
+    labels = patterns if output_names is None else [pattern_label(p, output_names) for p in patterns]
     figure = _figure((8, 4))
     axes = figure.subplots()
-    axes.stackplot(np.asarray(iterations), counts, labels=patterns)
+    axes.stackplot(np.asarray(iterations), counts, labels=labels, colors=colours)
     axes.set_xlabel("iteration")
     axes.set_ylabel("individuals")
     axes.set_title(title)
     axes.margins(x=0)
-    axes.legend(title="output pattern", loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize="small")
+    columns = 1 if len(patterns) <= 16 else 2
+    axes.legend(
+        title="outputs expressed", loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize="x-small", ncol=columns
+    )
     figure.tight_layout()
     return figure
+
+
+def pattern_label(pattern: str, output_names: Sequence[str]) -> str:
+    """``"101"`` with outputs (a, b, c) -> ``"a+c"``; no output expressed -> ``"none"``."""
+    return "+".join(name for bit, name in zip(pattern, output_names) if bit == "1") or "none"
 
 
 def predictions(

@@ -260,7 +260,7 @@ def test_a_run_outside_a_terminal_logs_its_progress(tmp_path):
         timeout=300,
     )
     assert result.returncode == 0, result.stderr[-3000:]
-    lines = [line for line in (tmp_path / "app.log").read_text().splitlines() if "MDB hermes" in line]
+    lines = [line for line in (tmp_path / "pbga.log").read_text().splitlines() if "MDB hermes" in line]
     assert [re.search(r"MDB hermes (\d+)/3", line).group(1) for line in lines] == ["2", "3"]
     assert all("wm=" in line and "rtf=" in line for line in lines)
 

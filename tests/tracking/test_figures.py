@@ -32,3 +32,16 @@ def test_the_evaluation_figure_draws_intervals_and_a_line_per_baseline():
     success = figure.axes[0]
     assert len(success.collections) == 1  # the interval band
     assert sorted(line.get_ydata()[0] for line in success.lines if line.get_label() != "MDB") == [0.1, 0.9]
+
+
+def test_species_are_named_by_their_outputs_each_in_a_colour_of_its_own():
+    patterns = [format(k, "05b") for k in range(32)]  # the Hermes obstacle task's 5 outputs
+    species = [{p: 1 + (k + t) % 3 for k, p in enumerate(patterns)} for t in range(4)]
+    names = ["distance", "angle", "ir_left", "ir_front", "ir_right"]
+    figure = figures.species_area(range(4), species, "species", names)
+    axes = figure.axes[0]
+    labels = [text.get_text() for text in axes.get_legend().get_texts()]
+    assert labels[0] == "none" and "distance+ir_right" in labels and len(labels) == 32
+    colours = {tuple(np.round(area.get_facecolor()[0], 4)) for area in axes.collections}
+    assert len(colours) == 32
+    assert figures.pattern_label("101", ["a", "b", "c"]) == "a+c"
