@@ -192,9 +192,14 @@ def test_the_readme_main_command_writes_models_summary_figures_and_events(tmp_pa
     assert [e["iteration"] for e in summary["evaluations"]] == [1, 3]
     assert summary["reliability"] == {"simulator_faults": 0, "bad_readings": 0}
     assert summary["timing"]["real_time_factor"] > 0
-    assert all(m.startswith("3-") for m in summary["world_model"]["modules"])
+    assert all(m.startswith("6-") for m in summary["world_model"]["modules"])  # 5 perceptions and the turn
+    assert set(summary["baselines"]) == {"random", "straight", "hand_controller"}
+    for entry in [*summary["evaluations"], *summary["baselines"].values()]:
+        assert {"episodes", "success", "satisfaction", "collisions", "steps"} <= set(entry)
     for name in (
         "predictions",
+        "evaluations",
+        "paths",
         "world_model_errors",
         "species_world_model",
         "species_internal_model",
@@ -204,24 +209,28 @@ def test_the_readme_main_command_writes_models_summary_figures_and_events(tmp_pa
     state = torch.load(tmp_path / "world_model.pt")
     assert all(k.startswith("networks.") for k in state)
     session = onnxruntime.InferenceSession(str(tmp_path / "world_model.onnx"))
-    prediction = session.run(None, {"perception": np.full((5, 3), 0.5, dtype=np.float32)})[0]
-    assert prediction.shape == (5, 2)
+    prediction = session.run(None, {"perception": np.full((5, 6), 0.5, dtype=np.float32)})[0]
+    assert prediction.shape == (5, 5)
     assert len(list((tmp_path / "tensorboard").iterdir())) == 1  # one writer per run
     events = read_events(tmp_path / "tensorboard")
     scalars = events.Tags()["scalars"]
     assert [e.step for e in events.Scalars("world_model/best_error/1")] == [1, 2, 3]
     assert {
-        "world_model/species/11",
+        "world_model/species/11111",
         "strategy/species/1",
         "internal_model/expressed/hidden",
         "mdb/satisfaction",
         "reliability/simulator_faults",
         "task/success",
+        "task/collisions",
+        "task/satisfaction_gap",
+        "baseline/hand_controller/success",
+        "mdb/collisions",
         "time/real_time_factor",
         "summary/task/success_last",
     } <= set(scalars)
     assert not {"summary/run/seed", "summary/timing/threads", "summary/seed"} & set(scalars)
-    assert {"figures/predictions", "figures/species_world_model"} <= set(events.Tags()["images"])
+    assert {"figures/predictions", "figures/species_world_model", "figures/paths"} <= set(events.Tags()["images"])
     assert "world_model/modules/text_summary" in events.Tags()["tensors"]
     layout = layout_charts(events)
     assert layout["world_model"]["species (individuals per output pattern)"] == ["^world_model/species/"]
