@@ -11,6 +11,13 @@ import torch
 from pbga_torch.core.checks import POSITIVE, PROBABILITY, Flag, Integer, OneOf, check_settings, setting
 
 
+class Selection(enum.StrEnum):
+    """How parents and elites are selected."""
+
+    per_output = "per_output"  #: one neutral process per output's error (VEGA-like), the paper's
+    single_objective = "single_objective"  #: one process on each individual's best error
+
+
 class DType(enum.StrEnum):
     """The floating-point type of the genes and of the evaluation."""
 
@@ -41,6 +48,11 @@ class PBGAConfig:
         mutation_scale: standard deviation of that perturbation (> 0).
         promoter_mutation_rate: chance, per promoter gene, that it flips, in [0, 1].
         tournament_size: candidates per parent draw in each per-output selection (>= 1).
+        selection: ``"per_output"`` (the paper's: a neutral selection process per
+            output, on its error; :mod:`pbga_torch.core.selection`) or
+            ``"single_objective"`` (one process on each individual's lowest error, for a
+            fitness whose columns all hold one score, such as the MDB's strategies; an
+            individual expressing no output ranks last).
         elitism: the best expresser of each output survives unchanged (an individual
             best on several outputs once); the elites are charged to their outputs'
             selection processes so that the generation stays neutral
@@ -59,6 +71,7 @@ class PBGAConfig:
     mutation_scale: float = setting(0.5, POSITIVE)
     promoter_mutation_rate: float = setting(0.01, PROBABILITY)
     tournament_size: int = setting(2, Integer(low=1))
+    selection: Selection = setting(Selection.per_output, OneOf(Selection))
     elitism: bool = setting(True, Flag())
     eval_budget_bytes: int = setting(256 * 2**20, Integer(low=1))
     dtype: DType = setting(DType.float32, OneOf(DType))

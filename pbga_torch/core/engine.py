@@ -121,16 +121,20 @@ class PBGA:
         offspring of the per-output neutral selection."""
         if self.errors is None:
             raise RuntimeError("breed() needs errors: call step() first")
-        patterns = self.population.output_patterns()
+        errors, patterns = self.errors, self.population.output_patterns()
+        if self.config.selection == "single_objective":
+            # one process on each individual's best error; one expressing nothing is null
+            errors = errors.min(1, keepdim=True).values
+            patterns = torch.isfinite(errors)
         weights = selection.participation_weights(patterns)
         elites = (
-            selection.select_elites(self.errors, patterns, weights, self.generator)
+            selection.select_elites(errors, patterns, weights, self.generator)
             if self.config.elitism
-            else selection.Elites.none(self.arch.n_outputs, self.device)
+            else selection.Elites.none(patterns.shape[1], self.device)
         )
         candidate_weights, draws = selection.charged_draws(weights, patterns, elites.charge)
         parents = selection.select_parents(
-            selection.ranking_errors(self.errors, patterns),
+            selection.ranking_errors(errors, patterns),
             candidate_weights,
             draws,
             self.config.population - len(elites.indices),

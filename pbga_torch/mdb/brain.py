@@ -10,7 +10,9 @@ fitness of two concurrent PBGA evolutions:
 
 The current world model then scores candidate **strategies** (perception -> action, a
 third PBGA population) by rolling them forward from remembered perceptions, and the best
-one becomes the current strategy. Populations persist across iterations.
+one becomes the current strategy. A strategy has one score, so the strategies are selected
+in one process (``PBGAConfig.selection="single_objective"``), not per action. Populations
+persist across iterations.
 
 An action output that a strategy does not express stays at 0.5, no action
 (:func:`unit_actions`).
@@ -18,6 +20,7 @@ An action output that a strategy does not express stays at 0.5, no action
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import time
 from dataclasses import dataclass
@@ -26,7 +29,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from pbga_torch.core.config import PBGAConfig
+from pbga_torch.core.config import PBGAConfig, Selection
 from pbga_torch.core.engine import PBGA, FitnessFunction, GenerationStats
 from pbga_torch.core.express import Phenotype
 from pbga_torch.core.genome import Architecture, Population
@@ -142,7 +145,9 @@ class MDB:
         seeds = np.random.SeedSequence(seed).generate_state(4).tolist()
         self.world_models = PBGA(Architecture(n_p + n_a, config.hidden, n_p), pbga, seeds[0], self.device)
         self.internal_models = PBGA(Architecture(n_p + n_a, config.hidden, 1), pbga, seeds[1], self.device)
-        self.strategies = PBGA(Architecture(n_p, config.hidden, n_a), pbga, seeds[2], self.device)
+        # A strategy has one score, however many actions it expresses: one selection process.
+        single = dataclasses.replace(pbga, selection=Selection.single_objective)
+        self.strategies = PBGA(Architecture(n_p, config.hidden, n_a), single, seeds[2], self.device)
         dtype = pbga.torch_dtype
         #: action-perception pairs: (perception, unit action) [n_p + n_a] -> next perception [n_p]
         self.memory = ShortTermMemory(config.memory_capacity, n_p + n_a, n_p, config.memory_policy, self.device, dtype)

@@ -299,3 +299,33 @@ def test_decomposition_on_outputs_of_disjoint_inputs_reaches_a_low_error():
     # Disjoint inputs: one module per output (seeds 0-2 all split so, e.g. 4-5-4-1, 4-4-5-1).
     assert [list(m.outputs) for m in model.networks] == [[0], [1]], model.describe()
     assert all(line.startswith("4-") and line.split(" ->")[0].endswith("-1") for line in model.describe())
+
+
+def test_single_objective_selection_ranks_each_individual_by_its_best_error():
+    """With one score copied to every column, single-objective selection is one process:
+    the best individual is kept as the elite whatever outputs it expresses, and an
+    individual expressing nothing is null; on one output it is per-output selection."""
+    arch = pb.Architecture(2, (3,), 2)
+    config = pb.PBGAConfig(population=40, selection="single_objective")
+    engine = pb.PBGA(arch, config, seed=0)
+
+    def one_score(phenotype, output_patterns):
+        score = torch.arange(len(phenotype), dtype=torch.float32)[:, None]
+        return score.expand(-1, 2)
+
+    engine.step(one_score)
+    expressers = engine.population.output_patterns().any(1).nonzero().squeeze(1)
+    best = engine.population.genes[expressers[0]].clone()
+    engine.step(one_score)
+    assert any(torch.equal(best, genes) for genes in engine.population.genes)
+    assert (engine.population.genes == best).all(1).sum() >= 1
+
+    single, per_output = (
+        pb.PBGA(pb.Architecture(2, (3,), 1), pb.PBGAConfig(population=40, selection=s), seed=5)
+        for s in ("single_objective", "per_output")
+    )
+    memory = pb.ShortTermMemory(20, 2, 1)
+    memory.add(torch.rand(20, 2, generator=torch.Generator().manual_seed(0)), torch.rand(20, 1))
+    for _ in range(3):
+        single.step(memory), per_output.step(memory)
+    assert torch.equal(single.population.genes, per_output.population.genes)
