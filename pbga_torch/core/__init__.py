@@ -11,11 +11,12 @@ from pbga_torch.core.engine import PBGA, FitnessFunction, GenerationStats
 from pbga_torch.core.express import Phenotype
 from pbga_torch.core.genome import Architecture, Population, pattern_name
 from pbga_torch.core.memory import MemoryPolicy, ShortTermMemory
-from pbga_torch.core.world_model import ModuleNetwork, WorldModel
+from pbga_torch.core.world_model import ChangeModel, ModuleNetwork, WorldModel, change_targets
 
 __all__ = [
     "PBGA",
     "Architecture",
+    "ChangeModel",
     "DType",
     "FitnessFunction",
     "GenerationStats",
@@ -26,5 +27,6 @@ __all__ = [
     "Population",
     "ShortTermMemory",
     "WorldModel",
+    "change_targets",
     "pattern_name",
 ]

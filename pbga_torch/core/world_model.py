@@ -1,4 +1,5 @@
-"""WorldModel: the assembled multi-module model, built only from expressed units.
+"""WorldModel: the assembled multi-module model, built only from expressed units; and
+ChangeModel, a world model that predicts the change of its inputs.
 
 For each output, the best individual that expresses it; the distinct individuals among
 those are the model's modules. Each module is a small dense network (``nn.Linear`` and
@@ -97,6 +98,7 @@ class WorldModel(nn.Module):
         order = torch.tensor([concatenated.index(k) for k in range(n_outputs)])
         self.register_buffer("order", order, persistent=False)
         self.n_outputs = n_outputs
+        self.n_inputs = modules[0].n_inputs
         self.eval()
 
     @classmethod
@@ -136,7 +138,7 @@ class WorldModel(nn.Module):
     def save_onnx(self, path: str | Path) -> Path:
         """Export to ONNX with a dynamic batch dimension; returns the path."""
         path = Path(path)
-        example = torch.zeros(2, self.networks[0].n_inputs, dtype=self.networks[0].layers[0].weight.dtype)
+        example = torch.zeros(2, self.n_inputs, dtype=next(self.parameters()).dtype)
         # The exporter's notices (torchvision absent, deprecated pytree names) concern
         # operators and APIs this model does not use.
         registration = logging.getLogger("torch.onnx._internal.exporter._registration")
@@ -159,3 +161,44 @@ class WorldModel(nn.Module):
         finally:
             registration.setLevel(level)
         return path
+
+
+class ChangeModel(nn.Module):
+    """A world model that predicts the change of perceptions that are also its inputs.
+
+    Its ``model`` (a :class:`WorldModel`, outputs in [0, 1] like every PBGA network) was
+    evolved on targets :func:`change_targets`: 0.5 + (next - current) / 2, so its output
+    ``y`` stands for the change ``2 y - 1`` in [-1, 1], which this model adds back to the
+    current value and clips to [0, 1]. A model that outputs 0.5 predicts no change: the
+    persistence a one-step world model is most often close to, and which a multi-step
+    rollout drifts from more slowly.
+
+    Args:
+        model: the assembled model of the changes.
+        current: for each output, the input index that holds its current value.
+    """
+
+    def __init__(self, model: WorldModel, current: list[int]) -> None:
+        super().__init__()
+        if len(current) != model.n_outputs:
+            raise ValueError(f"ChangeModel needs one current-value input per output ({model.n_outputs}), got {current}")
+        self.model = model
+        self.register_buffer("current", torch.tensor(current), persistent=False)
+        self.n_inputs, self.n_outputs = model.n_inputs, model.n_outputs
+        self.eval()
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """``x: [B, n_inputs] -> [B, n_outputs]``, the next values."""
+        return (x[:, self.current] + 2 * self.model(x) - 1).clamp(0.0, 1.0)
+
+    def describe(self) -> list[str]:
+        """The modules of the change model, as :meth:`WorldModel.describe`."""
+        return self.model.describe()
+
+    save_onnx = WorldModel.save_onnx
+
+
+def change_targets(current: torch.Tensor, following: torch.Tensor) -> torch.Tensor:
+    """The targets of a :class:`ChangeModel`'s evolution: ``0.5 + (following - current) / 2``
+    (``[..., n]`` each, values in [0, 1]), in [0, 1]."""
+    return 0.5 + (following - current) / 2

@@ -34,7 +34,7 @@ from pbga_torch.core.engine import PBGA, FitnessFunction, GenerationStats
 from pbga_torch.core.express import Phenotype
 from pbga_torch.core.genome import Architecture, Population
 from pbga_torch.core.memory import ShortTermMemory
-from pbga_torch.core.world_model import WorldModel
+from pbga_torch.core.world_model import ChangeModel, WorldModel, change_targets
 from pbga_torch.mdb.body import Body, Robot, Transition
 from pbga_torch.mdb.config import MDBConfig
 
@@ -87,7 +87,7 @@ class Evolution:
     internal_model: GenerationStats
     strategy: GenerationStats
     predicted_satisfaction: float
-    model: WorldModel
+    model: WorldModel | ChangeModel
 
 
 @dataclass(frozen=True)
@@ -203,6 +203,21 @@ class MDB:
         """The chance of a random action now."""
         return self.config.exploration * self.config.exploration_decay**self.iterations
 
+    def world_model(self) -> WorldModel | ChangeModel:
+        """The current world model, ``(perception, unit action) [B, n_p + n_a] -> next
+        perception [B, n_p]``: the world-model population's best expresser of each output,
+        through a :class:`ChangeModel` with ``predict_change``."""
+        model = self.world_models.world_model()
+        return ChangeModel(model, list(range(self.body.n_perceptions))) if self.config.predict_change else model
+
+    def next_perceptions(self) -> torch.Tensor:
+        """``[len(memory), n_p]`` the next perceptions of the pairs in the memory (the
+        targets, or with ``predict_change`` the perceptions the stored changes lead to)."""
+        targets = self.memory.targets
+        if not self.config.predict_change:
+            return targets
+        return self.memory.inputs[:, : self.body.n_perceptions] + 2 * targets - 1
+
     def act(self, perception: np.ndarray, explore: bool = True) -> np.ndarray:
         """The unit action ``[n_actions]`` for ``perception`` ``[n_p]``: random with the
         exploration chance (and always before the first strategy), else the current strategy's."""
@@ -235,10 +250,10 @@ class MDB:
             return
         self.collisions += transition.collision
         action = transition.unit_action
-        self.memory.add(
-            torch.as_tensor(np.concatenate([transition.perception, action])),
-            torch.as_tensor(self.body.continued(transition.perception, transition.next_perception)),
-        )
+        following = torch.as_tensor(self.body.continued(transition.perception, transition.next_perception))
+        if self.config.predict_change:
+            following = change_targets(torch.as_tensor(transition.perception), following)
+        self.memory.add(torch.as_tensor(np.concatenate([transition.perception, action])), following)
         self.satisfaction_memory.add(
             torch.as_tensor(np.concatenate([transition.next_perception, action])),
             torch.tensor([transition.satisfaction]),
@@ -252,7 +267,7 @@ class MDB:
             for _ in range(generations):
                 world = self.world_models.step(self.memory)
                 internal = self.internal_models.step(self.satisfaction_memory)
-            model = self.world_models.world_model()
+            model = self.world_model()
             fitness = self.strategy_fitness(model, self.internal_models.world_model())
             for _ in range(generations):
                 strategy = self.strategies.step(fitness)
@@ -261,7 +276,7 @@ class MDB:
         self.strategy = Strategy(self.strategies.population, best)
         return Evolution(world, internal, strategy, 1.0 - float(errors[best]), model)
 
-    def strategy_fitness(self, world_model: WorldModel, internal_model: WorldModel) -> FitnessFunction:
+    def strategy_fitness(self, world_model: WorldModel | ChangeModel, internal_model: WorldModel) -> FitnessFunction:
         """The strategies' fitness for this iteration: each candidate is rolled ``horizon``
         steps through ``world_model`` from the same remembered perceptions; its error, on
         each action it expresses, is 1 - the mean predicted satisfaction.

@@ -5,7 +5,7 @@ from __future__ import annotations
 import enum
 from dataclasses import dataclass
 
-from pbga_torch.core.checks import PROBABILITY, WIDTHS, Integer, OnBadData, OneOf, Real, check_settings, setting
+from pbga_torch.core.checks import PROBABILITY, WIDTHS, Flag, Integer, OnBadData, OneOf, Real, check_settings, setting
 from pbga_torch.core.memory import MemoryPolicy
 
 
@@ -26,6 +26,10 @@ class MDBConfig:
         generations_per_iteration: generations of each of the three evolutions per
             iteration (>= 1).
         hidden: maximum hidden layers of every network, e.g. ``(8, 8)``.
+        predict_change: the world models predict the change of each perception, which
+            the world model adds back (:class:`~pbga_torch.core.world_model.ChangeModel`;
+            the memory then holds the changes as targets), instead of the next
+            perception itself.
         memory_capacity: action-perception pairs kept in the short-term memory (>= 1);
             the satisfaction memory keeps as many.
         memory_policy: what a new pair replaces in a full memory, ``"fifo"`` or ``"diverse"``.
@@ -56,6 +60,7 @@ class MDBConfig:
     steps_per_iteration: int = setting(1, Integer(low=1))
     generations_per_iteration: int = setting(2, Integer(low=1))
     hidden: tuple[int, ...] = setting((8, 8), WIDTHS)
+    predict_change: bool = setting(False, Flag())
     memory_capacity: int = setting(200, Integer(low=1))
     memory_policy: MemoryPolicy = setting(MemoryPolicy.fifo, OneOf(MemoryPolicy))
     horizon: int = setting(16, Integer(low=1))

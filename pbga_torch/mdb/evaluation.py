@@ -301,7 +301,7 @@ def trace(brain: MDB, robot: Robot, steps: int) -> Trace:
     (the multi-step predictions do not cross the end of an episode); nothing is
     remembered. A step that ends in a simulator fault or a bad reading has nothing to
     compare and is left out."""
-    model = brain.world_models.world_model()
+    model = brain.world_model()
     horizon = brain.config.horizon
     inputs, perceptions, ends = [], [], []
     for _ in range(steps):

@@ -21,8 +21,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from pbga_torch.core.checks import Each, Maybe, Real, Text, check_settings, setting
 from pbga_torch.core.config import PBGAConfig
-from pbga_torch.core.memory import ShortTermMemory
-from pbga_torch.core.world_model import WorldModel
+from pbga_torch.core.world_model import ChangeModel, WorldModel
 from pbga_torch.mdb import (
     MDB,
     Body,
@@ -275,7 +274,7 @@ def run(
     final = trace(
         brain, Robot(evaluation_envs[0], body, _evaluation_seed(seed) + config.evaluation_episodes), config.trace_steps
     )
-    model = brain.world_models.world_model()
+    model = brain.world_model()
     files = _write_results(output_dir, brain, model, robot_config, state, final, logger, evaluation_envs[0])
     return _summary(settings, brain, model, state, final, files)
 
@@ -328,7 +327,7 @@ class RunState:
     evaluations: list[Evaluation] = field(default_factory=list)
     baselines: dict[str, Evaluation] = field(default_factory=dict)
     paths: dict[str, list[EpisodePath]] = field(default_factory=dict)
-    first_model: WorldModel | None = None
+    first_model: WorldModel | ChangeModel | None = None
     modules: list[str] | None = None
 
 
@@ -433,7 +432,7 @@ def _status(record: IterationRecord, evaluation: Evaluation | None) -> str:
 def _write_results(
     output_dir: Path,
     brain: MDB,
-    model: WorldModel,
+    model: WorldModel | ChangeModel,
     robot: RobotConfig,
     state: RunState,
     final: Trace,
@@ -504,7 +503,12 @@ def _write_results(
 
 
 def _summary(
-    settings: MDBSettings, brain: MDB, model: WorldModel, state: RunState, final: Trace, files: dict[str, str]
+    settings: MDBSettings,
+    brain: MDB,
+    model: WorldModel | ChangeModel,
+    state: RunState,
+    final: Trace,
+    files: dict[str, str],
 ) -> dict[str, Any]:
     """The numbers of a run; ``memory_mse_*`` compare the world model of the first iteration
     with the final one on the final memory."""
@@ -550,8 +554,8 @@ def _summary(
         "world_model": {
             "modules": model.describe(),
             "best_error": dict(zip(names, last.world_model_best_error)),
-            "memory_mse_first_model": dict(zip(names, _memory_mse(first_model, brain.memory))),
-            "memory_mse_final_model": dict(zip(names, _memory_mse(model, brain.memory))),
+            "memory_mse_first_model": dict(zip(names, _memory_mse(first_model, brain))),
+            "memory_mse_final_model": dict(zip(names, _memory_mse(model, brain))),
             "trace_mse": dict(zip(names, final.errors.tolist())),
             "trace_horizon": final.horizon,
             "trace_mse_at_horizon": dict(zip(names, final.horizon_errors.tolist())),
@@ -568,10 +572,10 @@ def _summary(
     }
 
 
-def _memory_mse(model: WorldModel, memory: ShortTermMemory) -> list[float]:
-    """``[n_outputs]`` mean squared error of ``model`` over ``memory``."""
+def _memory_mse(model: WorldModel | ChangeModel, brain: MDB) -> list[float]:
+    """``[n_p]`` mean squared error of ``model``'s next perceptions over the brain's memory."""
     with torch.no_grad():
-        return (model(memory.inputs) - memory.targets).square().mean(0).tolist()
+        return (model(brain.memory.inputs) - brain.next_perceptions()).square().mean(0).tolist()
 
 
 def _evaluation_seed(seed: int) -> int:

@@ -97,3 +97,27 @@ def test_onnx_export_runs_in_onnxruntime_with_the_same_numbers(tmp_path):
         inputs = torch.rand(batch, 5, generator=torch.Generator().manual_seed(batch))
         (onnx_out,) = session.run(None, {"perception": inputs.numpy()})
         torch.testing.assert_close(torch.from_numpy(onnx_out), model(inputs).detach(), rtol=1e-5, atol=1e-6)
+
+
+def test_a_change_model_adds_the_predicted_change_to_the_current_value(tmp_path):
+    _, _, model = assembled(0)
+    inputs = torch.rand(64, model.n_inputs, generator=torch.Generator().manual_seed(1))
+    current = list(range(model.n_outputs))
+    change = pb.ChangeModel(model, current)
+    with torch.no_grad():
+        expected = (inputs[:, current] + 2 * model(inputs) - 1).clamp(0, 1)
+        torch.testing.assert_close(change(inputs), expected)
+    assert change.describe() == model.describe()
+    session = onnxruntime.InferenceSession(str(change.save_onnx(tmp_path / "change.onnx")))
+    (exported,) = session.run(None, {"perception": inputs.numpy()})
+    torch.testing.assert_close(torch.from_numpy(exported), expected, rtol=1e-5, atol=1e-6)
+    with pytest.raises(ValueError, match=r"one current-value input per output"):
+        pb.ChangeModel(model, current[:-1])
+
+
+def test_change_targets_invert_what_the_change_model_adds():
+    rng = torch.Generator().manual_seed(0)
+    current, following = torch.rand(100, 3, generator=rng), torch.rand(100, 3, generator=rng)
+    targets = pb.change_targets(current, following)
+    assert targets.min() >= 0 and targets.max() <= 1
+    torch.testing.assert_close(current + 2 * targets - 1, following)

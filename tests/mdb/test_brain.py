@@ -170,6 +170,25 @@ def test_trace_compares_predictions_with_the_simulation():
     np.testing.assert_allclose(path.horizon_predictions[0], unrolled[0].numpy(), rtol=1e-5)
 
 
+def test_with_predict_change_the_memory_holds_changes_and_the_model_adds_them_back():
+    brain, robot = line_brain(predict_change=True)
+    iteration = brain.iterate(robot)
+    step = iteration.transitions[0]
+    expected = 0.5 + (step.next_perception - step.perception) / 2
+    torch.testing.assert_close(brain.memory.targets[0], torch.as_tensor(expected, dtype=torch.float32))
+    torch.testing.assert_close(brain.next_perceptions()[0], torch.as_tensor(step.next_perception))
+    assert isinstance(brain.world_model(), pb.ChangeModel)
+    early = brain.world_model()
+    for _ in range(29):
+        brain.iterate(robot)
+    with torch.no_grad():
+        errors = [
+            float((m(brain.memory.inputs) - brain.next_perceptions()).square().mean())
+            for m in (early, brain.world_model())
+        ]
+    assert errors[1] < 0.5 * errors[0]
+
+
 def test_predicted_satisfaction_reads_the_action_back_where_the_body_says():
     body = Body(tuple(range(4)), 2, pioneer.satisfaction, action_feedback=(20, 21))
     perception = torch.tensor([[0.2, 0.9, 0.9, 1 / 6]])
