@@ -28,8 +28,10 @@ class MDBConfig:
         hidden: maximum hidden layers of every network, e.g. ``(8, 8)``.
         predict_change: the world models predict the change of each perception, which
             the world model adds back (:class:`~pbga_torch.core.world_model.ChangeModel`;
-            the memory then holds the changes as targets), instead of the next
-            perception itself.
+            the memory then holds the changes as targets); False: the next perception
+            itself, as in the paper. On by default: its rollouts drift far less (Hermes's
+            16-step error 0.001-0.013 against 0.04-0.05 for the distance) and the runs
+            reach their objectives more steadily (docs/mdb.md).
         memory_capacity: action-perception pairs kept in the short-term memory (>= 1);
             the satisfaction memory keeps as many.
         memory_policy: what a new pair replaces in a full memory, ``"fifo"`` or ``"diverse"``.
@@ -60,7 +62,7 @@ class MDBConfig:
     steps_per_iteration: int = setting(1, Integer(low=1))
     generations_per_iteration: int = setting(2, Integer(low=1))
     hidden: tuple[int, ...] = setting((8, 8), WIDTHS)
-    predict_change: bool = setting(False, Flag())
+    predict_change: bool = setting(True, Flag())
     memory_capacity: int = setting(200, Integer(low=1))
     memory_policy: MemoryPolicy = setting(MemoryPolicy.fifo, OneOf(MemoryPolicy))
     horizon: int = setting(16, Integer(low=1))

@@ -81,7 +81,7 @@ def test_iterations_fill_memory_and_world_models_learn():
 
 
 def test_memories_hold_action_perception_and_satisfaction_pairs():
-    brain, robot = line_brain()
+    brain, robot = line_brain(predict_change=False)
     iteration = brain.iterate(robot)
     step = iteration.transitions[0]
     expected = torch.tensor(np.concatenate([step.perception, step.unit_action]), dtype=torch.float32)
@@ -161,7 +161,7 @@ def test_trace_compares_predictions_with_the_simulation():
     # the horizon (4) -step predictions: row 0 is the model applied 4 times from the start
     assert path.horizon == 4 and path.horizon_predictions.shape == (9, 1)
     assert path.horizon_errors.shape == (1,) and path.horizon_errors[0] >= 0.0
-    model = brain.world_models.world_model()
+    model = brain.world_model()
     unrolled = torch.as_tensor(Robot(LineRobot(), LINE_BODY, seed=9).perception, dtype=torch.float32)[None]
     actions = torch.as_tensor(path.actions, dtype=torch.float32)
     with torch.no_grad():
@@ -178,6 +178,9 @@ def test_with_predict_change_the_memory_holds_changes_and_the_model_adds_them_ba
     torch.testing.assert_close(brain.memory.targets[0], torch.as_tensor(expected, dtype=torch.float32))
     torch.testing.assert_close(brain.next_perceptions()[0], torch.as_tensor(step.next_perception))
     assert isinstance(brain.world_model(), pb.ChangeModel)
+    plain, plain_robot = line_brain(predict_change=False)
+    plain.iterate(plain_robot)
+    assert not isinstance(plain.world_model(), pb.ChangeModel)
     early = brain.world_model()
     for _ in range(29):
         brain.iterate(robot)
@@ -224,9 +227,12 @@ def test_circular_perceptions_continue_across_the_wrap():
 
 def test_the_memory_holds_continued_targets():
     body = Body((0,), 1, line_satisfaction, circular=(0,))
-    brain = MDB(body, 1, MDBConfig(), SMALL)
+    brain = MDB(body, 1, MDBConfig(predict_change=False), SMALL)
     brain.remember(Transition(np.array([0.95]), np.array([1.0]), np.array([0.05]), 0.5, False, False))
     torch.testing.assert_close(brain.memory.targets[0], torch.tensor([1.0]))
+    changes = MDB(body, 1, MDBConfig(predict_change=True), SMALL)
+    changes.remember(Transition(np.array([0.95]), np.array([1.0]), np.array([0.05]), 0.5, False, False))
+    torch.testing.assert_close(changes.memory.targets[0], torch.tensor([0.525]))  # the change +0.05, not -0.9
 
 
 def test_body_needs_one_feedback_index_per_action():

@@ -207,7 +207,7 @@ def test_the_readme_main_command_writes_models_summary_figures_and_events(tmp_pa
     ):
         assert (tmp_path / f"{name}.png").read_bytes()[:4] == b"\x89PNG"
     state = torch.load(tmp_path / "world_model.pt")
-    assert all(k.startswith("networks.") for k in state)
+    assert all(k.startswith("model.networks.") for k in state)  # a ChangeModel (mdb.predict_change)
     session = onnxruntime.InferenceSession(str(tmp_path / "world_model.onnx"))
     prediction = session.run(None, {"perception": np.full((5, 6), 0.5, dtype=np.float32)})[0]
     assert prediction.shape == (5, 5)
