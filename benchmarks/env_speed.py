@@ -20,7 +20,8 @@ side by side, two environments in two threads, and MuJoCo's solver options.
   with two threads: they step in parallel, whatever else shares the machine).
 - **Options** (Hermes): ``model.opt`` variants, their step time and how far the robot's
   pose is from the default's after 20 steps; with ``--episodes``, the hand controller's
-  success and collisions over that many episodes of :mod:`pbga_torch.envs.episodes`.
+  success and collisions over that many evaluation episodes
+  (:func:`pbga_torch.mdb.evaluate`, 100 steps, the first episodes of seed 0).
   These change what is computed; the models keep MuJoCo's defaults.
 """
 
@@ -38,10 +39,14 @@ from mujoco import rollout
 
 from benchmarks.generation_speed import median_times
 from pbga_torch.envs import hermes, pioneer
-from pbga_torch.envs.episodes import run_episodes
 from pbga_torch.envs.mujoco_model import RobotEnv
+from pbga_torch.mdb import Body, baseline_policies, evaluate
 
 FULL_PHYSICS = mujoco.mjtState.mjSTATE_FULLPHYSICS
+
+
+#: The Hermes obstacle task's body, for the hand controller's evaluation.
+HERMES = Body(hermes.OBSTACLE_PERCEPTION, 1, hermes.obstacle_satisfaction, success="reached", circular=(1,))
 
 
 def physics_state(env: RobotEnv) -> np.ndarray:
@@ -219,8 +224,8 @@ def threads(steps: int) -> None:
 
 #: model.opt fields changed by each variant; "timestep" also rescales the steps per period.
 OPTIONS: dict[str, dict[str, float]] = {
-    "default": {},
-    "timestep 4 ms": {"timestep": 0.004},
+    "default (timestep 4 ms)": {},
+    "timestep 2 ms": {"timestep": 0.002},
     "timestep 5 ms": {"timestep": 0.005},
     "tolerance 1e-6": {"tolerance": 1e-6},
     "iterations 3, ls_iterations 10": {"iterations": 3, "ls_iterations": 10},
@@ -258,8 +263,9 @@ def solver_options(repeats: int, episodes: int) -> None:
         line = f"  {name:32s} {ms:7.3f} ms, pose off by {1e3 * np.hypot(*(pose - reference)[:2]):7.3f} mm"
         line += f" {abs(pose - reference)[2]:.1e} rad"
         if episodes:
-            hand = run_episodes(with_options(options), lambda obs, _rng: hermes.hand_controller(obs), episodes)
-            line += f", success {hand.success:.2f}, collisions {hand.collisions:.2f}"
+            policy = baseline_policies(1, [0.0], hermes.hand_controller, seed=0)["hand_controller"]
+            hand = evaluate(policy, with_options(options), HERMES, episodes, 100, 1_000_000)
+            line += f", success {hand.success:.2f}, collisions {hand.collisions}/{episodes}"
         print(line, flush=True)
 
 
