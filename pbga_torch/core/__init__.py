@@ -11,7 +11,7 @@ from pbga_torch.core.engine import PBGA, FitnessFunction, GenerationStats
 from pbga_torch.core.express import Phenotype
 from pbga_torch.core.genome import Architecture, Population, pattern_name
 from pbga_torch.core.memory import MemoryPolicy, ShortTermMemory
-from pbga_torch.core.world_model import ChangeModel, ModuleNetwork, WorldModel, change_targets
+from pbga_torch.core.world_model import ChangeModel, ModuleNetwork, WorldModel, change_targets, changed
 
 __all__ = [
     "PBGA",
@@ -28,5 +28,6 @@ __all__ = [
     "ShortTermMemory",
     "WorldModel",
     "change_targets",
+    "changed",
     "pattern_name",
 ]

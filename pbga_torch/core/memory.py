@@ -22,8 +22,6 @@ class MemoryPolicy(enum.StrEnum):
     diverse = "diverse"
 
 
-#: The policies' names, for settings that still take plain strings.
-POLICIES = tuple(policy.value for policy in MemoryPolicy)
 #: Inputs closer than this in every entry are the same situation for ``"diverse"``.
 MATCH_TOLERANCE = 1e-6
 

@@ -189,7 +189,7 @@ class ChangeModel(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """``x: [B, n_inputs] -> [B, n_outputs]``, the next values."""
-        return (x[:, self.current] + 2 * self.model(x) - 1).clamp(0.0, 1.0)
+        return changed(x[:, self.current], self.model(x)).clamp(0.0, 1.0)
 
     def describe(self) -> list[str]:
         """The modules of the change model, as :meth:`WorldModel.describe`."""
@@ -202,3 +202,9 @@ def change_targets(current: torch.Tensor, following: torch.Tensor) -> torch.Tens
     """The targets of a :class:`ChangeModel`'s evolution: ``0.5 + (following - current) / 2``
     (``[..., n]`` each, values in [0, 1]), in [0, 1]."""
     return 0.5 + (following - current) / 2
+
+
+def changed(current: torch.Tensor, targets: torch.Tensor) -> torch.Tensor:
+    """The inverse of :func:`change_targets`: the values ``current + 2 targets - 1`` that
+    change targets (or a change model's outputs) ``[..., n]`` lead to from ``current``."""
+    return current + 2 * targets - 1

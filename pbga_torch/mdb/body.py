@@ -208,12 +208,11 @@ class Robot:
                 unit_action,
                 perception,
                 float("nan"),
-                True,
-                False,
-                False,
-                info.get("position"),
-                fault,
-                reading,
+                episode_end=True,
+                success=False,
+                position=info.get("position"),
+                fault=fault,
+                bad_reading=reading,
             )
         collision = bool(info.get("collision", False))
         satisfaction = 0.0 if collision else float(np.asarray(self.body.satisfaction(observation)))
@@ -228,6 +227,6 @@ class Robot:
             satisfaction,
             terminated or truncated,
             success,
-            collision,
-            info.get("position"),
+            collision=collision,
+            position=info.get("position"),
         )

@@ -34,7 +34,7 @@ from pbga_torch.core.engine import PBGA, FitnessFunction, GenerationStats
 from pbga_torch.core.express import Phenotype
 from pbga_torch.core.genome import Architecture, Population
 from pbga_torch.core.memory import ShortTermMemory
-from pbga_torch.core.world_model import ChangeModel, WorldModel, change_targets
+from pbga_torch.core.world_model import ChangeModel, WorldModel, change_targets, changed
 from pbga_torch.mdb.body import Body, Robot, Transition
 from pbga_torch.mdb.config import MDBConfig
 
@@ -216,7 +216,7 @@ class MDB:
         targets = self.memory.targets
         if not self.config.predict_change:
             return targets
-        return self.memory.inputs[:, : self.body.n_perceptions] + 2 * targets - 1
+        return changed(self.memory.inputs[:, : self.body.n_perceptions], targets)
 
     def act(self, perception: np.ndarray, explore: bool = True) -> np.ndarray:
         """The unit action ``[n_actions]`` for ``perception`` ``[n_p]``: random with the

@@ -317,9 +317,11 @@ def trace(brain: MDB, robot: Robot, steps: int) -> Trace:
         ahead = x[: max(0, len(x) - horizon + 1), :n_p]  # [T - H + 1, n_p] the starts
         for k in range(horizon):
             ahead = model(torch.cat([ahead, x[k : k + len(ahead), n_p:]], 1))
-    # a window that spans an episode's end (a reset) predicts across it: left out
-    ended = np.array(ends[:-1] + [False], dtype=bool)
-    spans = np.array([ended[t : t + horizon - 1].any() for t in range(len(ahead))], dtype=bool)
+    # a window of rows t .. t + H - 1 with an episode end (a reset) in rows t .. t + H - 2
+    # predicts across it: left out
+    ends_before = np.concatenate([[0], np.cumsum(ends)])  # [T + 1] ends in rows < index
+    starts = np.arange(len(ahead))
+    spans = ends_before[starts + horizon - 1] > ends_before[starts]
     horizon_predictions = ahead.cpu().numpy().astype(np.float64)
     horizon_predictions[spans] = np.nan
     return Trace(

@@ -47,12 +47,6 @@ from pbga_torch.tracking.tensorboard import TensorBoardLogger
 GROUPS = ("robot", "mdb", "checkpoint", "resume")
 #: Evaluation episodes whose paths the path figure draws.
 PATH_EPISODES = 6
-#: The names of each engine's outputs, for the species figures.
-OUTPUT_NAMES = {
-    "world_model": lambda robot: robot.perception_names,
-    "internal_model": lambda robot: ["satisfaction"],
-    "strategy": lambda robot: [f"action {k}" for k in range(len(robot.straight))],
-}
 #: The brain's three engines, as they are named in TensorBoard.
 ENGINES = ("world_model", "internal_model", "strategy")
 
@@ -489,12 +483,14 @@ def _write_results(
         {name: state.paths[name] for name in sorted(state.paths, key=lambda n: n == "hand_controller")},
         f"{robot.name}: the first {PATH_EPISODES} evaluation episodes, seen from above",
     )
-    for name in ("world_model", "internal_model", "strategy"):
+    output_names = {
+        "world_model": robot.perception_names,
+        "internal_model": ["satisfaction"],
+        "strategy": [f"action {k}" for k in range(brain.body.n_actions)],
+    }
+    for name, outputs in output_names.items():
         drawn[f"species_{name}"] = figures.species_area(
-            iterations,
-            [record.species[name] for record in records],
-            f"{robot.name}: {name} species",
-            OUTPUT_NAMES[name](robot),
+            iterations, [record.species[name] for record in records], f"{robot.name}: {name} species", outputs
         )
     for name, figure in drawn.items():
         files[name] = figures.save_png(figure, output_dir / f"{name}.png")

@@ -32,7 +32,7 @@ from pbga_torch.core.checks import POSITIVE, WIDTHS, Integer, Maybe, OneOf, Real
 from pbga_torch.core.config import PBGAConfig
 from pbga_torch.core.engine import PBGA
 from pbga_torch.core.genome import Architecture
-from pbga_torch.core.memory import POLICIES, ShortTermMemory
+from pbga_torch.core.memory import MemoryPolicy, ShortTermMemory
 from pbga_torch.data.streams import ActionPerceptionStream, StreamConfig, load_stream
 from pbga_torch.tasks.checkpoints import CheckpointConfig, deferred_interruptions, save_checkpoint, settings_record
 from pbga_torch.tasks.settings import ConfigError, RunConfig, checked, flush_denormals, run_config
@@ -62,7 +62,7 @@ class ReplayConfig:
         start: the first pair used (>= 0).
         pairs: how many pairs are streamed (>= 2), None for all after ``start``.
         memory_capacity: pairs the short-term memory keeps (>= 1).
-        memory_policy: its replacement policy, one of ``ShortTermMemory`` policies.
+        memory_policy: its replacement policy (:class:`~pbga_torch.core.memory.MemoryPolicy`).
         hidden: the maximum hidden layers, e.g. ``[8, 8]``.
         generations_per_pair: PBGA generations after each new pair (>= 1).
         mlp_learning_rate: Adam's step size (> 0).
@@ -77,7 +77,7 @@ class ReplayConfig:
     start: int = setting(0, Integer(low=0))
     pairs: int | None = setting(None, Maybe(Integer(low=2)))
     memory_capacity: int = setting(200, Integer(low=1))
-    memory_policy: str = setting("fifo", OneOf(POLICIES))
+    memory_policy: MemoryPolicy = setting(MemoryPolicy.fifo, OneOf(MemoryPolicy))
     hidden: tuple[int, ...] = setting((8, 8), WIDTHS)
     generations_per_pair: int = setting(3, Integer(low=1))
     mlp_learning_rate: float = setting(3e-4, POSITIVE)
