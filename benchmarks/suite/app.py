@@ -1,0 +1,224 @@
+"""The suite's Hydra application: one learner, one seed, one task (or a list of tasks).
+
+    python -m benchmarks.suite task=shared_4x4 learner=snes seed=1
+    python -m benchmarks.suite -m task=disjoint_6x3,wall_stride5 learner=pbga,adam seed=0,1,2 \\
+        hydra/launcher=joblib hydra.launcher.n_jobs=1
+    python -m benchmarks.suite.report multirun/suite/<time>
+
+Each job writes ``result.json`` (the curves, the settings, the machine) and TensorBoard
+scalars into its folder, and returns its error (see :func:`objective`) for a sweeper to
+minimise.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import platform
+from dataclasses import dataclass
+from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
+from typing import Any
+
+import hydra
+import torch
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig
+
+from benchmarks import study_report
+from benchmarks.suite import measure, tasks
+from benchmarks.suite.peers import EvolvedSettings, LearnerSettings, NotApplicable, learner_settings, make_peer
+from pbga_torch.core.checks import POSITIVE, Each, Flag, Integer, Maybe, Text, check_settings, setting
+from pbga_torch.tasks.settings import ConfigError, checked, flush_denormals
+from pbga_torch.tracking.tensorboard import TensorBoardLogger
+
+
+@dataclass(frozen=True)
+class SuiteConfig:
+    """The top-level settings of a job.
+
+    Attributes:
+        seed: seeds the learner (not the tasks' data, which their files fix), >= 0.
+        population: PBGA's population, and the population of every evolutionary peer
+            (through the learner configs' ``${population}``); on a stream it sets the Adam
+            steps of equal compute.
+        budgets: learning times (s) reported on a fixed memory, increasing, each > 0.
+        first_sample: the first sample time (s) of the curve, > 0.
+        samples_per_decade: sample times per decade of the curve (>= 1).
+        threads: torch intra-op threads (>= 1); 1, so learners compare on one core.
+        tensorboard: write TensorBoard scalars into the job's folder.
+        tasks: names of task files to run one after the other in this job (the Optuna
+            sweep's objective), or null for the ``task`` group's one.
+    """
+
+    seed: int = setting(0, Integer(low=0))
+    population: int = setting(200, Integer(low=2))
+    budgets: tuple[float, ...] = setting((5.0, 20.0, 60.0), Each(POSITIVE))
+    first_sample: float = setting(0.01, POSITIVE)
+    samples_per_decade: int = setting(6, Integer(low=1))
+    threads: int = setting(1, Integer(low=1))
+    tensorboard: bool = setting(True, Flag())
+    tasks: tuple[str, ...] | None = setting(None, Maybe(Each(Text())))
+
+    def __post_init__(self) -> None:
+        check_settings(self)
+        if list(self.budgets) != sorted(set(self.budgets)):
+            raise ValueError(f"SuiteConfig.budgets must increase, got {list(self.budgets)}")
+
+
+@dataclass(frozen=True)
+class JobSettings:
+    """The checked settings of a job."""
+
+    suite: SuiteConfig
+    learner: LearnerSettings
+    tasks: list[tasks.TaskSettings]
+
+
+def job_settings(cfg: DictConfig) -> JobSettings:
+    """Check the job's settings.
+
+    Raises:
+        ConfigError: naming the key.
+    """
+    suite = checked(SuiteConfig, {f.name: cfg[f.name] for f in dataclasses.fields(SuiteConfig)}, "")
+    learner = learner_settings(cfg.learner)
+    if suite.tasks is not None:
+        chosen = [tasks.load_task_settings(name) for name in suite.tasks]
+    elif cfg.get("task") is None:
+        raise ConfigError("task: choose a task (task=NAME) or list them (tasks=[NAME,...])")
+    else:
+        chosen = [tasks.task_settings(cfg.task)]
+    return JobSettings(suite, learner, chosen)
+
+
+def run(settings: JobSettings, out: Path) -> dict[str, Any]:
+    """Measure the learner on every task of the job; writes ``out/result.json`` and, with
+    ``tensorboard``, ``out/tensorboard/``. Returns what ``result.json`` holds."""
+    suite = settings.suite
+    torch.set_num_threads(suite.threads)
+    flush_denormals()
+    out.mkdir(parents=True, exist_ok=True)
+    logger = TensorBoardLogger(out / "tensorboard") if suite.tensorboard else None
+    runs = []
+    for task_settings in settings.tasks:
+        runs.append(run_task(task_settings, settings, logger))
+        print(headline(runs[-1]), flush=True)
+    result = {
+        "suite": dataclasses.asdict(suite),
+        "learner": settings.learner.name,
+        "learner_settings": dataclasses.asdict(settings.learner),
+        "seed": suite.seed,
+        "runs": runs,
+        "objective": objective(runs),
+        "machine": machine(),
+    }
+    if logger is not None:
+        logger.hparams(hparams(settings), {"suite/objective": result["objective"]})
+        logger.close()
+    (out / "result.json").write_text(json.dumps(result, indent=1) + "\n")
+    return result
+
+
+def run_task(task_settings: tasks.TaskSettings, settings: JobSettings, logger: TensorBoardLogger | None) -> dict:
+    """One task's run: its settings, and the curve and errors of :mod:`measure` (or why
+    the learner was skipped)."""
+    suite, name = settings.suite, task_settings.name
+    task = tasks.build(task_settings)
+    record = {
+        "task": name,
+        "kind": "memory" if isinstance(task, tasks.Memory) else "stream",
+        "learner": settings.learner.name,
+        "seed": suite.seed,
+        "arch": str(task.arch),
+        "output_names": list(task.output_names),
+        "task_settings": dataclasses.asdict(task_settings),
+    }
+    try:
+        peer = make_peer(settings.learner, task, suite.seed, suite.population)
+    except NotApplicable as error:
+        return {**record, "skipped": str(error)}
+
+    def listen(point: dict[str, Any]) -> None:
+        if logger is None:
+            return
+        if isinstance(task, tasks.Memory):
+            step = round(1000 * point["seconds"])  # learning milliseconds
+            logger.scalar(f"{name}/mean_error", point["mean"], step)
+            logger.scalar(f"{name}/worst_error", point["worst"], step)
+        else:
+            logger.scalar(f"{name}/prequential_mean_error", point["mean"], point["pairs"])
+            logger.scalar(f"{name}/window_mean_error", point["window_mean"], point["pairs"])
+
+    if isinstance(task, tasks.Memory):
+        times = measure.sample_times(suite.budgets, suite.first_sample, suite.samples_per_decade)
+        measured = measure.run_memory(task, peer, suite.budgets, times, listen)
+        record["budgets"] = list(suite.budgets)
+    else:
+        measured = measure.run_stream(task, peer, listen)
+        record["generations_per_pair"] = task.generations_per_pair
+    return {**record, **measured}
+
+
+def objective(runs: list[dict[str, Any]]) -> float:
+    """The job's error: the geometric mean over its tasks of the mean error (MSE / variance)
+    at the largest budget, or over a whole stream; NaN when every task was skipped."""
+    finals = [r["final"]["mean"] for r in runs if "skipped" not in r]
+    if not finals:
+        return math.nan
+    return math.exp(sum(math.log(max(value, 1e-12)) for value in finals) / len(finals))
+
+
+def headline(run: dict[str, Any]) -> str:
+    """A line for the log: the task, the learner, the seed and its final errors."""
+    who = f"{run['task']} {run['learner']} seed {run['seed']}"
+    if "skipped" in run:
+        return f"{who}: skipped ({run['skipped']})"
+    final = run["final"]
+    where = f"at {run['budgets'][-1]:g} s" if run["kind"] == "memory" else "prequential"
+    return f"{who}: mean error {final['mean']:.4g}, worst {final['worst']:.4g} {where}"
+
+
+def hparams(settings: JobSettings) -> dict[str, Any]:
+    """The job's settings for TensorBoard's HParams tab (scalars only)."""
+    learner = dataclasses.asdict(settings.learner)
+    values = learner.pop("config", {}) if isinstance(settings.learner, EvolvedSettings) else {}
+    flat = {
+        "learner": settings.learner.name,
+        "seed": settings.suite.seed,
+        "tasks": ",".join(t.name for t in settings.tasks),
+        **{f"learner.{k}": v for k, v in learner.items() if k != "name"},
+        **{f"learner.config.{k}": v for k, v in values.items()},
+    }
+    return {k: v for k, v in flat.items() if isinstance(v, (bool, int, float, str))}
+
+
+def machine() -> dict[str, Any]:
+    """Where the job ran, and the versions that matter to its timings."""
+    try:
+        evotorch = version("evotorch")
+    except PackageNotFoundError:
+        evotorch = None
+    return {**study_report.machine(), "processor": processor(), "evotorch": evotorch}
+
+
+def processor() -> str:
+    """The CPU's model name (``/proc/cpuinfo`` on Linux, where ``platform.processor()`` is
+    often empty)."""
+    cpuinfo = Path("/proc/cpuinfo")
+    if cpuinfo.is_file():
+        for line in cpuinfo.read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    return platform.processor()
+
+
+@hydra.main(version_base="1.3", config_path="conf", config_name="suite")
+def main(cfg: DictConfig) -> float:
+    """Run the job; returns :func:`objective` for a sweeper to minimise."""
+    try:
+        settings = job_settings(cfg)
+    except ConfigError as error:
+        raise SystemExit(f"benchmarks.suite: error: {error}") from None
+    return run(settings, Path(HydraConfig.get().runtime.output_dir))["objective"]

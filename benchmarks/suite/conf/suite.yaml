@@ -1,0 +1,33 @@
+# The world-model task suite (benchmarks/suite): one learner on one task with one seed,
+# its held-out error against its learning time. `python -m benchmarks.suite --cfg job`
+# prints every setting; benchmarks/suite/__init__.py has the commands.
+defaults:
+  - task: disjoint_6x3
+  - learner: pbga
+  - _self_
+
+# Seed of the learner (the tasks' data have their own, fixed in conf/task/).
+seed: 0
+# PBGA's population and every evolutionary peer's (the learner configs read it); on a
+# stream it also sets the Adam steps of equal compute.
+population: 200
+# Learning times (s) that the tables report on a fixed memory; the run lasts the largest.
+budgets: [5.0, 20.0, 60.0]
+# The curve's sample times: from first_sample (s), samples_per_decade a decade, and the budgets.
+first_sample: 0.01
+samples_per_decade: 6
+# torch intra-op threads: every learner on one core.
+threads: 1
+tensorboard: true
+# A list of task names run one after the other in this job (conf/tune_pbga.yaml's
+# objective); null: the task group's one.
+tasks: null
+
+hydra:
+  job:
+    name: suite
+  run:
+    dir: outputs/suite/${oc.select:task.name,tasks}/${learner.name}/seed${seed}_${now:%Y-%m-%d_%H-%M-%S}
+  sweep:
+    dir: multirun/suite/${now:%Y-%m-%d_%H-%M-%S}
+    subdir: ${hydra.job.num}_${oc.select:task.name,tasks}_${learner.name}_seed${seed}

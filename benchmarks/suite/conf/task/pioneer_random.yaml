@@ -1,0 +1,13 @@
+# Pioneer 2 (configs/robot/pioneer.yaml): (4 virtual sonar sensors, linear and angular speed) -> the next four,
+# driven by uniform random unit actions. Recorded into benchmarks/suite/data/pioneer_random.npz by
+# `python -m benchmarks.suite.record pioneer_random`; the test episodes start from their own seed.
+kind: recorded
+name: pioneer_random
+robot: pioneer
+policy: random
+max_steps: 100
+train_pairs: 1000
+test_pairs: 1000
+train_seed: 1
+test_seed: 2
+hidden: [8, 8]

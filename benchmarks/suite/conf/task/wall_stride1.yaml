@@ -1,0 +1,17 @@
+# The real wall-following log (pbga_torch/data/wall-following, read as by `pbga task=replay`)
+# at a stride of 1 log row per pair (about 0.11 s), scored prequentially: each pair
+# is predicted before it is stored in the 200-pair memory and learnt from. The budget is
+# the compute per pair: 3 generations (the others: as many sample-evaluations).
+kind: stream
+name: wall_stride1
+replay:
+  stream:
+    path: wall-following/sensor_readings_4.data
+  stride: 1
+  start: 0
+  pairs: 1000
+  memory_capacity: 200
+  memory_policy: fifo
+  hidden: [8, 8]
+  generations_per_pair: 3
+curve_every: 10

@@ -1,0 +1,144 @@
+"""One learner on one task: its error on held-out data against the time it spent learning.
+
+The error of a prediction is normalised per output by the variance of that output's
+targets (MSE / variance: 1 is the error of predicting the mean, 0 a perfect model), and
+summarised as the mean over outputs and the worst output's.
+
+- A fixed memory (:func:`run_memory`): the training set fills a short-term memory and the
+  learner calls ``learn`` on it again and again; at each sample time (a geometric grid
+  up to the largest budget, the budgets included) the clock stops and the test set is
+  predicted. Only ``learn`` counts as learning time; assembling a world model and
+  predicting do not.
+- A stream (:func:`run_stream`): pairs arrive one at a time; each is predicted before it
+  is stored and learnt (prequential), as in :mod:`pbga_torch.tasks.replay`, and the
+  budget is the task's compute per pair.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import torch
+
+from benchmarks.suite.peers import Peer
+from benchmarks.suite.tasks import Memory, Stream
+from pbga_torch.core.memory import ShortTermMemory
+
+#: ``sample(curve point) -> None``: called with every point as it is recorded.
+Listener = Callable[[dict[str, Any]], None]
+
+
+def normalized_errors(predicted: torch.Tensor, targets: torch.Tensor, variance: torch.Tensor) -> torch.Tensor:
+    """MSE / variance per output ``[n_outputs]`` of ``predicted``, ``targets [B, n_outputs]``
+    and ``variance [n_outputs]``."""
+    return (predicted - targets).square().mean(0) / variance
+
+
+def summary(errors: torch.Tensor) -> dict[str, Any]:
+    """``errors [n_outputs]`` as the mean, the worst and each output's."""
+    return {"mean": float(errors.mean()), "worst": float(errors.max()), "per_output": errors.tolist()}
+
+
+def sample_times(budgets: Sequence[float], first: float, per_decade: int) -> list[float]:
+    """The sample times in seconds: ``per_decade`` points a decade from ``first`` up to the
+    largest budget, and every budget, sorted."""
+    last = max(budgets)
+    count = max(0, math.floor(per_decade * math.log10(last / first) + 1e-9))
+    grid = [first * 10 ** (k / per_decade) for k in range(count + 1)]
+    return sorted({*(round(t, 6) for t in grid if t < last), *budgets})
+
+
+class Clock:
+    """Wall and CPU time spent inside :meth:`time`, nowhere else."""
+
+    def __init__(self) -> None:
+        self.seconds = 0.0
+        self.cpu_seconds = 0.0
+
+    def time(self, work: Callable[[], None]) -> None:
+        wall, cpu = time.perf_counter(), time.thread_time()
+        work()
+        self.seconds += time.perf_counter() - wall
+        self.cpu_seconds += time.thread_time() - cpu
+
+
+def run_memory(task: Memory, peer: Peer, budgets: Sequence[float], times: Sequence[float], listen: Listener) -> dict:
+    """Learn on the task's training set until the largest budget, sampling the test error.
+
+    Args:
+        budgets: the learning times (s) the results report.
+        times: every sample time (s), budgets included (:func:`sample_times`).
+        listen: called with each curve point.
+
+    Returns:
+        ``curve``: a point per sample time (``time``: the scheduled one; ``seconds``: the
+        learning time when the sample was taken, the first ``learn`` to reach ``time``
+        included; ``cpu_seconds``; ``learns``; ``mean``, ``worst``, ``per_output``), but
+        for a sample time that the same ``learn`` call passed as the one before, unless
+        it is a budget;
+        ``at_budget``: the point of each budget, keyed by the budget as a string.
+        A learner that is not anytime learns once; its one point stands for every budget.
+    """
+    memory = ShortTermMemory(len(task.train_inputs), task.arch.n_inputs, task.arch.n_outputs)
+    memory.add(task.train_inputs, task.train_targets)
+    variance = task.test_targets.var(0, unbiased=False)
+    clock, learns, curve = Clock(), 0, []
+    for scheduled in times if peer.anytime else times[:1]:
+        while learns == 0 or (peer.anytime and clock.seconds < scheduled):
+            clock.time(lambda: peer.learner.learn(memory))
+            learns += 1
+        if curve and curve[-1]["learns"] == learns and scheduled not in budgets:
+            continue  # the last learn passed this sample time too
+        errors = normalized_errors(peer.learner.predict(task.test_inputs), task.test_targets, variance)
+        point = {
+            "time": scheduled,
+            "seconds": clock.seconds,
+            "cpu_seconds": clock.cpu_seconds,
+            "learns": learns,
+            **summary(errors),
+        }
+        curve.append(point)
+        listen(point)
+    at_budget = {str(b): next((p for p in curve if p["time"] == b), curve[-1]) for b in budgets}
+    return {"curve": curve, "at_budget": at_budget, "final": at_budget[str(max(budgets))]}
+
+
+def run_stream(task: Stream, peer: Peer, listen: Listener) -> dict:
+    """Stream the task's pairs: predict each (from the second on), store it, learn.
+
+    Returns:
+        ``curve``: a point every ``task.curve_every`` pairs and at the last (``pairs``
+        predicted so far; learning ``seconds`` and ``cpu_seconds`` so far; ``mean``,
+        ``worst``, ``per_output`` of the prequential error so far; ``window_mean``: over
+        the pairs since the previous point); ``final``: the prequential error over every
+        scored pair, and, on a task with a switch, ``before_switch`` and ``after_switch``.
+    """
+    inputs, targets = task.inputs, task.targets
+    memory = ShortTermMemory(task.memory_capacity, task.arch.n_inputs, task.arch.n_outputs, task.memory_policy)
+    variance = targets[1:].var(0, unbiased=False)
+    squared = torch.zeros(len(inputs) - 1, task.arch.n_outputs)  # row t - 1: pair t's
+    clock, curve, last = Clock(), [], 0
+    for t in range(len(inputs)):
+        if t > 0:
+            squared[t - 1] = (peer.learner.predict(inputs[t : t + 1])[0] - targets[t]).square()
+        memory.add(inputs[t : t + 1], targets[t : t + 1])
+        clock.time(lambda: peer.learner.learn(memory))
+        if t > 0 and (t % task.curve_every == 0 or t == len(inputs) - 1):
+            point = {
+                "pairs": t,
+                "seconds": clock.seconds,
+                "cpu_seconds": clock.cpu_seconds,
+                **summary(squared[:t].mean(0) / variance),
+                "window_mean": float((squared[last:t].mean(0) / variance).mean()),
+            }
+            last = t
+            curve.append(point)
+            listen(point)
+    result = {"curve": curve, "final": summary(squared.mean(0) / variance)}
+    if task.switch_at is not None:
+        result["before_switch"] = summary(squared[: task.switch_at - 1].mean(0) / variance)
+        result["after_switch"] = summary(squared[task.switch_at - 1 :].mean(0) / variance)
+    return result
