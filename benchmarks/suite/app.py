@@ -28,7 +28,15 @@ from omegaconf import DictConfig
 
 from benchmarks import study_report
 from benchmarks.suite import measure, tasks
-from benchmarks.suite.peers import EvolvedSettings, LearnerSettings, NotApplicable, learner_settings, make_peer
+from benchmarks.suite.peers import (
+    EVOTORCH_LEARNERS,
+    EvolvedSettings,
+    LearnerSettings,
+    NotApplicable,
+    learner_settings,
+    make_peer,
+    require_evotorch,
+)
 from pbga_torch.core.checks import POSITIVE, Each, Flag, Integer, Maybe, Text, check_settings, setting
 from pbga_torch.tasks.settings import ConfigError, checked, flush_denormals
 from pbga_torch.tracking.tensorboard import TensorBoardLogger
@@ -81,9 +89,12 @@ def job_settings(cfg: DictConfig) -> JobSettings:
 
     Raises:
         ConfigError: naming the key.
+        ModuleNotFoundError: an EvoTorch learner without evotorch (naming the bench extra).
     """
     suite = checked(SuiteConfig, {f.name: cfg[f.name] for f in dataclasses.fields(SuiteConfig)}, "")
     learner = learner_settings(cfg.learner)
+    if learner.name in EVOTORCH_LEARNERS:
+        require_evotorch()
     if suite.tasks is not None:
         chosen = [tasks.load_task_settings(name) for name in suite.tasks]
     elif cfg.get("task") is None:
@@ -219,6 +230,6 @@ def main(cfg: DictConfig) -> float:
     """Run the job; returns :func:`objective` for a sweeper to minimise."""
     try:
         settings = job_settings(cfg)
-    except ConfigError as error:
+    except (ConfigError, ModuleNotFoundError) as error:
         raise SystemExit(f"benchmarks.suite: error: {error}") from None
     return run(settings, Path(HydraConfig.get().runtime.output_dir))["objective"]

@@ -61,6 +61,9 @@ class EvolvedSettings:
     name: str = setting(rule=Text())
     config: dict[str, Any] = setting(factory=dict)
 
+    def __post_init__(self) -> None:
+        check_settings(self)
+
     def pbga_config(self) -> PBGAConfig:
         """The engine's settings (for ``fixed_ga``, before its promoters are fixed on).
 
@@ -158,6 +161,8 @@ LEARNERS: dict[str, type] = {
 }
 #: The evolutionary peers of PBGA (the best of them is the table's reference).
 EVOLUTIONARY = ("fixed_ga", "snes", "cmaes", "ga")
+#: The learners that need evotorch (the bench extra).
+EVOTORCH_LEARNERS = ("snes", "cmaes", "ga")
 
 
 def learner_settings(node: Any) -> LearnerSettings:
@@ -207,7 +212,7 @@ def make_peer(settings: LearnerSettings, task: Task, seed: int, population: int)
         if name == "fixed_ga":
             config = baselines.fixed_topology_config(config)
         return Peer(EvolvedPeer(PBGA(arch, config, seed=seed), generations), anytime=True)
-    if name in ("snes", "cmaes", "ga"):
+    if name in EVOTORCH_LEARNERS:
         return Peer(EvoTorchPeer(settings, arch, seed, generations, re_evaluate=not fixed), anytime=True)
     if name == "adam":
         steps = 1 if fixed else baselines.equal_compute_steps(population, generations)

@@ -159,7 +159,7 @@ def markdown(runs: list[dict[str, Any]], machines: list[dict[str, Any]]) -> str:
                     rows[f"{task}, {part.replace('_', ' ')}"] = {n: median_of(r, part) for n, r in learners.items()}
         generations = sorted({r["generations_per_pair"] for v in streams.values() for rs in v.values() for r in rs})
         parts += [
-            f"## Streams, prequential, {', '.join(map(str, generations))} generations per pair (equal compute)\n",
+            f"## Streams (prequential; generations per pair: {', '.join(map(str, generations))}, equal compute)\n",
             error_table(rows),
             "\nRatios (to the best evolutionary peer / to Adam):\n",
             ratio_table(rows),

@@ -1,0 +1,55 @@
+# Optuna tunes PBGA's operators over the suite (hydra-optuna-sweeper, the bench extra):
+#
+#   python -m benchmarks.suite --config-name tune_pbga -m
+#
+# Each trial is one job: pbga on every task of `tasks`, one after the other, for
+# `budgets`; it returns the geometric mean over the tasks of the mean error at the largest
+# budget, which the sweeper minimises. 9 tasks x 5 s: about 50 s a trial on one core.
+# Change the scale on the command line (hydra.sweeper.n_trials=100 'budgets=[20.0]' seed=1).
+defaults:
+  - suite
+  - override task: null
+  - override learner: pbga
+  - override hydra/sweeper: optuna
+  - _self_
+
+budgets: [5.0]
+tensorboard: false
+tasks:
+  - disjoint_6x3
+  - overlapping_6x4
+  - shared_4x4
+  - same_inputs_2x2
+  - disjoint_16x8
+  - hermes_random
+  - hermes_hand
+  - pioneer_random
+  - pioneer_hand
+
+hydra:
+  hydra_logging:
+    loggers:
+      # Optuna's database layer (alembic) reports each of its plugins at INFO level.
+      alembic:
+        level: WARNING
+  sweep:
+    dir: multirun/suite_tune/${now:%Y-%m-%d_%H-%M-%S}
+    subdir: trial_${hydra.job.num}
+  sweeper:
+    direction: minimize
+    study_name: pbga_suite
+    storage: null
+    n_trials: 40
+    n_jobs: 1
+    sampler:
+      _target_: optuna.samplers.TPESampler
+      seed: 0
+      n_startup_trials: 10
+    # PBGAConfig fields (learner.config.*, see conf/learner/pbga.yaml).
+    params:
+      learner.config.mutation_rate: interval(0.01, 0.5)
+      learner.config.mutation_scale: tag(log, interval(0.02, 2.0))
+      learner.config.init_scale: interval(0.5, 4.0)
+      learner.config.crossover_rate: interval(0.0, 1.0)
+      learner.config.promoter_mutation_rate: tag(log, interval(0.001, 0.1))
+      learner.config.tournament_size: range(1, 8)

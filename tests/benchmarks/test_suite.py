@@ -1,0 +1,301 @@
+"""The world-model task suite (benchmarks/suite): its tasks, its learners, the measurement,
+the Hydra job and the report, at tiny budgets. The EvoTorch peers and the Optuna sweep
+are skipped where the bench extra is not installed."""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib.util
+import itertools
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+from hydra import compose, initialize_config_module
+
+from benchmarks.suite import app, measure, peers, report, tasks
+from pbga_torch.core.config import PBGAConfig
+from pbga_torch.tasks.settings import ConfigError
+
+TASK_NAMES = sorted(p.stem for p in (tasks.CONF / "task").glob("*.yaml"))
+LEARNER_NAMES = list(peers.LEARNERS)
+EVOTORCH = importlib.util.find_spec("evotorch") is not None
+OPTUNA_SWEEPER = importlib.util.find_spec("hydra_plugins.hydra_optuna_sweeper") is not None
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def needs_evotorch(name: str) -> list:
+    """Marks an EvoTorch learner's case to skip without evotorch."""
+    skip = pytest.mark.skipif(not EVOTORCH, reason='needs evotorch: pip install -e ".[bench]"')
+    return [skip] if name in peers.EVOTORCH_LEARNERS else []
+
+
+LEARNER_CASES = [pytest.param(name, marks=needs_evotorch(name)) for name in LEARNER_NAMES]
+
+
+def tiny_settings(name: str, population: int = 20) -> peers.LearnerSettings:
+    """A learner's settings from its config file, at a small population."""
+    with initialize_config_module(version_base="1.3", config_module="benchmarks.suite.conf"):
+        cfg = compose("suite", [f"learner={name}", f"population={population}"])
+    return peers.learner_settings(cfg.learner)
+
+
+def tiny_memory(persistence: bool) -> tasks.Memory:
+    """A synthetic task of 64 + 64 pairs, or the first 64 of each set of pioneer_hand."""
+    if not persistence:
+        settings = tasks.SyntheticTask(
+            name="tiny", family="disjoint", n_inputs=4, n_outputs=2, hidden=(4,), n_train=64, n_test=64
+        )
+        return tasks.build(settings)
+    task = tasks.build(tasks.load_task_settings("pioneer_hand"))
+    cut = {f: getattr(task, f)[:64] for f in tasks.ARRAYS}
+    return dataclasses.replace(task, name="tiny_pioneer", arch=dataclasses.replace(task.arch, hidden=(4,)), **cut)
+
+
+def tiny_stream() -> tasks.Stream:
+    """30 pairs of the wall-following log at stride 5, rewired from pair 15, one
+    generation per pair."""
+    settings = tasks.load_task_settings("wall_switch")
+    replay = dataclasses.replace(settings.replay, pairs=30, hidden=(4,), generations_per_pair=1, memory_capacity=10)
+    return tasks.build(dataclasses.replace(settings, replay=replay, switch_at=15, curve_every=5))
+
+
+# Tasks ------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("name", TASK_NAMES)
+def test_every_task_builds_with_its_declared_shapes_in_the_unit_interval(name):
+    settings = tasks.load_task_settings(name)
+    task = tasks.build(settings)
+    arch = task.arch
+    assert 2 <= arch.n_inputs <= 16 and 2 <= arch.n_outputs <= 16
+    assert arch.hidden == (settings.replay.hidden if isinstance(settings, tasks.StreamTask) else settings.hidden)
+    if isinstance(task, tasks.Memory):
+        sizes = (
+            (settings.n_train, settings.n_test)
+            if isinstance(settings, tasks.SyntheticTask)
+            else (settings.train_pairs, settings.test_pairs)
+        )
+        assert task.train_inputs.shape == (sizes[0], arch.n_inputs)
+        assert task.train_targets.shape == (sizes[0], arch.n_outputs)
+        assert task.test_inputs.shape == (sizes[1], arch.n_inputs)
+        assert task.test_targets.shape == (sizes[1], arch.n_outputs)
+        arrays = [task.train_inputs, task.train_targets, task.test_inputs, task.test_targets]
+    else:
+        assert task.inputs.shape == (settings.replay.pairs, arch.n_inputs)
+        assert task.targets.shape == (settings.replay.pairs, arch.n_outputs)
+        arrays = [task.inputs, task.targets]
+    assert all(a.dtype == torch.float32 and a.min() >= 0.0 and a.max() <= 1.0 for a in arrays)
+    assert len(task.output_names) == arch.n_outputs
+    assert task.persistence == (not isinstance(settings, tasks.SyntheticTask))
+
+
+def test_the_suite_has_the_task_kinds_it_promises():
+    settings = [tasks.load_task_settings(name) for name in TASK_NAMES]
+    synthetic = [s for s in settings if isinstance(s, tasks.SyntheticTask)]
+    assert {s.family for s in synthetic} == set(tasks.Family)
+    assert any(s.n_outputs == 2 for s in synthetic) and any(s.n_inputs == 16 and s.n_outputs >= 8 for s in synthetic)
+    recorded = {(s.robot, s.policy) for s in settings if isinstance(s, tasks.RecordedTask)}
+    assert recorded == {(r, p) for r in ("hermes", "pioneer") for p in tasks.Policy}
+    streams = {s.name: s for s in settings if isinstance(s, tasks.StreamTask)}
+    assert {s.replay.stride for s in streams.values()} == {1, 5}
+    assert any(s.switch_at is not None for s in streams.values())
+
+
+def test_synthetic_outputs_read_only_their_own_inputs():
+    task = tasks.build(tasks.load_task_settings("disjoint_6x3"))
+    x = task.test_inputs[:8].clone()
+    moved = x.clone()
+    moved[:, 2:4] = torch.rand(8, 2, generator=torch.Generator().manual_seed(0))  # output 1's inputs
+    y, z = (torch.stack([f(v[:, 2 * k : 2 * k + 2]) for k, f in enumerate(tasks.SHAPES[:3])], 1) for v in (x, moved))
+    assert torch.equal(y, task.test_targets[:8])
+    assert torch.equal(y[:, [0, 2]], z[:, [0, 2]]) and not torch.equal(y[:, 1], z[:, 1])
+
+
+def test_the_switch_rewires_inputs_and_targets_from_its_pair_on():
+    plain = tasks.build(dataclasses.replace(tasks.load_task_settings("wall_stride5"), name="plain"))
+    switched = tasks.build(tasks.load_task_settings("wall_switch"))
+    at = switched.switch_at
+    assert torch.equal(plain.inputs[:at], switched.inputs[:at])
+    assert torch.equal(plain.targets[:at], switched.targets[:at])
+    assert torch.equal(plain.targets[at:, [3, 2, 1, 0]], switched.targets[at:])
+    assert torch.equal(plain.inputs[at:, [3, 2, 1, 0, 4, 5]], switched.inputs[at:])
+
+
+def test_bad_task_settings_are_refused_naming_the_key(tmp_path):
+    with pytest.raises(ConfigError, match=r"tasks: no task 'nope'"):
+        tasks.load_task_settings("nope")
+    with pytest.raises(ConfigError, match=r"task.kind must be one of"):
+        tasks.task_settings({"kind": "video", "name": "x"})
+    with pytest.raises(ConfigError, match=r"task.n_inputs is 4, but 3 disjoint outputs"):
+        tasks.task_settings({"kind": "synthetic", "name": "x", "family": "disjoint", "n_inputs": 4, "n_outputs": 3})
+    with pytest.raises(ConfigError, match=r"task.replay.mlp_rate is not read by a stream task"):
+        tasks.task_settings({"kind": "stream", "name": "x", "replay": {"stream": {"path": "a"}, "mlp_rate": 1}})
+    settings = dataclasses.replace(tasks.load_task_settings("hermes_hand"), max_steps=7)
+    with pytest.raises(ValueError, match=r"python -m benchmarks.suite.record hermes_hand"):
+        tasks.build(settings)
+
+
+# Learners ---------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("name", LEARNER_CASES)
+def test_every_learner_runs_on_a_tiny_memory_and_reports_its_budgets(name):
+    task = tiny_memory(persistence=name == "persistence")
+    peer = peers.make_peer(tiny_settings(name), task, seed=0, population=20)
+    budgets = (0.1, 0.2)
+    points = []
+    result = measure.run_memory(task, peer, budgets, measure.sample_times(budgets, 0.01, 6), points.append)
+    assert set(result["at_budget"]) == {"0.1", "0.2"} and result["final"] == result["at_budget"]["0.2"]
+    assert result["curve"] == points and all(math.isfinite(p["mean"]) and p["worst"] >= p["mean"] for p in points)
+    assert all(len(p["per_output"]) == task.arch.n_outputs for p in points)
+    if peer.anytime:
+        assert {p["time"] for p in points} >= set(budgets)
+        assert points[-1]["seconds"] >= 0.2 and points[-1]["learns"] > points[0]["learns"]
+    else:
+        assert len(points) == 1 and points[0]["learns"] == 1
+    if name in ("pbga", "adam"):
+        assert points[-1]["mean"] < points[0]["mean"]
+
+
+@pytest.mark.parametrize("name", LEARNER_CASES)
+def test_every_learner_streams_prequentially(name):
+    task = tiny_stream()
+    peer = peers.make_peer(tiny_settings(name), task, seed=0, population=20)
+    result = measure.run_stream(task, peer, lambda point: None)
+    assert [p["pairs"] for p in result["curve"]] == [5, 10, 15, 20, 25, 29]
+    for part in ("final", "before_switch", "after_switch"):
+        assert math.isfinite(result[part]["mean"]) and len(result[part]["per_output"]) == 4
+
+
+def test_adam_on_a_stream_gets_the_steps_of_equal_compute():
+    on_stream = peers.make_peer(tiny_settings("adam"), tiny_stream(), seed=0, population=30)
+    on_memory = peers.make_peer(tiny_settings("adam"), tiny_memory(False), seed=0, population=30)
+    assert on_stream.learner.steps_per_learn == 30 * 1 // 3 and on_memory.learner.steps_per_learn == 1
+
+
+def test_pbga_config_overrides_pass_every_field_generically():
+    defaults = {f.name: getattr(PBGAConfig(), f.name) for f in dataclasses.fields(PBGAConfig)}
+    settings = peers.EvolvedSettings(name="pbga", config={**defaults, "mutation_rate": 0.3, "init_scale": None})
+    assert settings.pbga_config() == dataclasses.replace(PBGAConfig(), mutation_rate=0.3)
+    fixed = peers.make_peer(peers.EvolvedSettings(name="fixed_ga", config={"population": 8}), tiny_memory(False), 0, 8)
+    assert fixed.learner.engine.config.promoter_probability == 1.0
+    assert fixed.learner.engine.config.promoter_mutation_rate == 0.0
+
+
+def test_bad_learner_settings_are_refused_naming_the_key():
+    with pytest.raises(ConfigError, match=r"learner.name must be one of"):
+        peers.learner_settings({"name": "xgboost"})
+    with pytest.raises(ConfigError, match=r"learner.config.bogus is not a setting"):
+        peers.learner_settings({"name": "pbga", "config": {"bogus": 1}})
+    with pytest.raises(ConfigError, match=r"learner.config.mutation_rate must be a probability"):
+        peers.learner_settings({"name": "pbga", "config": {"mutation_rate": 2}})
+    with pytest.raises(ConfigError, match=r"learner.popsize must be even"):
+        peers.learner_settings({"name": "ga", "popsize": 7})
+    with pytest.raises(peers.NotApplicable, match=r"persistence needs a task"):
+        peers.make_peer(peers.PlainSettings(name="persistence"), tiny_memory(False), 0, 20)
+
+
+def test_the_evotorch_peers_name_the_bench_extra_when_evotorch_is_missing(monkeypatch):
+    monkeypatch.setitem(sys.modules, "evotorch", None)
+    with pytest.raises(ModuleNotFoundError, match=r'pip install -e "\.\[bench\]"'):
+        peers.make_peer(peers.DistributionSettings(name="snes", popsize=8), tiny_memory(False), 0, 8)
+
+
+def test_dense_networks_are_the_networks_their_parameters_say():
+    arch = tiny_memory(False).arch
+    networks = peers.DenseNetworks(arch)
+    generator = torch.Generator().manual_seed(0)
+    parameters = torch.randn(3, networks.n_parameters, generator=generator)
+    x = torch.rand(5, arch.n_inputs, generator=generator)
+    h, offset = x, 0
+    for width, fan_in in networks.layers:  # the second network, layer by layer
+        weights = parameters[1, offset : offset + width * fan_in].view(width, fan_in)
+        offset += width * fan_in
+        h = torch.sigmoid(h @ weights.T + parameters[1, offset : offset + width])
+        offset += width
+    assert offset == networks.n_parameters
+    assert torch.allclose(networks.forward(parameters, x)[1].T, h)
+
+
+# The job and the report --------------------------------------------------------------------
+
+
+def job(tmp_path: Path, task: str, learner: str, seed: int, overrides: tuple[str, ...] = ()) -> dict:
+    with initialize_config_module(version_base="1.3", config_module="benchmarks.suite.conf"):
+        cfg = compose(
+            "suite",
+            [f"task={task}", f"learner={learner}", f"seed={seed}", "population=20", "budgets=[0.05,0.1]", *overrides],
+        )
+    return app.run(app.job_settings(cfg), tmp_path / f"{task}_{learner}_{seed}")
+
+
+def test_the_report_builds_a_table_at_each_budget_and_a_figure_per_task(tmp_path):
+    memory_overrides = ("task.n_train=64", "task.n_test=64")
+    stream_overrides = ("task.replay.pairs=20", "task.replay.generations_per_pair=1", "task.switch_at=10")
+    for seed in (0, 1):
+        for learner in ("pbga", "fixed_ga", "adam", "least_squares"):
+            job(tmp_path, "shared_4x4", learner, seed, memory_overrides)
+        for learner in ("pbga", "least_squares", "persistence"):
+            job(tmp_path, "wall_switch", learner, seed, stream_overrides)
+    result = json.loads((tmp_path / "shared_4x4_pbga_0" / "result.json").read_text())
+    assert result["objective"] == pytest.approx(result["runs"][0]["final"]["mean"])
+    assert (tmp_path / "shared_4x4_pbga_0" / "tensorboard").is_dir()
+    out = tmp_path / "report"
+    report.write([tmp_path], out)
+    text = (out / "suite.md").read_text()
+    assert "## Fixed memories, 0.05 s of learning" in text and "## Fixed memories, 0.1 s of learning" in text
+    assert "## Streams (prequential; generations per pair: 1, equal compute)" in text
+    assert "wall_switch, after switch" in text
+    table = text.split("## Fixed memories, 0.1 s")[1]
+    assert "| task | pbga | fixed_ga | adam | least_squares |" in table
+    assert "| task | best evolutionary peer | pbga | fixed_ga | adam | least_squares |" in table
+    assert "| shared_4x4 | fixed_ga | " in table and "geometric mean" in table
+    assert (out / "shared_4x4.png").stat().st_size > 0 and (out / "wall_switch.png").stat().st_size > 0
+    assert len(json.loads((out / "suite.json").read_text())["runs"]) == 14
+
+
+def test_a_job_over_a_list_of_tasks_returns_their_geometric_mean(tmp_path):
+    listed = ("tasks=[shared_4x4,same_inputs_2x2]", "tensorboard=false")
+    result = job(tmp_path, "shared_4x4", "least_squares", 0, listed)
+    finals = [r["final"]["mean"] for r in result["runs"]]
+    assert [r["task"] for r in result["runs"]] == ["shared_4x4", "same_inputs_2x2"]
+    assert result["objective"] == pytest.approx(math.sqrt(finals[0] * finals[1]))
+
+
+def test_every_task_and_learner_config_composes_and_checks():
+    with initialize_config_module(version_base="1.3", config_module="benchmarks.suite.conf"):
+        for task, learner in itertools.zip_longest(TASK_NAMES, LEARNER_NAMES, fillvalue="pbga"):
+            settings = app.job_settings(compose("suite", [f"task={task}", f"learner={learner}"]))
+            assert settings.tasks[0].name == task and settings.learner.name == learner
+        with pytest.raises(ConfigError, match=r"budgets must increase"):
+            app.job_settings(compose("suite", ["budgets=[2,1]"]))
+
+
+@pytest.mark.slow
+def test_the_command_line_sweep_and_report(tmp_path):
+    sweep = tmp_path / "multirun"
+    command = [sys.executable, "-m", "benchmarks.suite", "-m", "task=same_inputs_2x2", "learner=pbga,least_squares"]
+    command += ["seed=0", "budgets=[0.05]", "population=20", f"hydra.sweep.dir={sweep}"]
+    subprocess.run(command, cwd=ROOT, check=True, capture_output=True, text=True, timeout=120)
+    assert len(list(sweep.rglob("result.json"))) == 2
+    report.main([str(sweep)])
+    assert "| same_inputs_2x2 |" in (sweep / "suite.md").read_text()
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not OPTUNA_SWEEPER, reason='needs the Optuna sweeper: pip install -e ".[bench]"')
+def test_the_optuna_sweep_tunes_pbga_over_the_tasks(tmp_path):
+    sweep = tmp_path / "tune"
+    command = [sys.executable, "-m", "benchmarks.suite", "--config-name", "tune_pbga", "-m", "budgets=[0.05]"]
+    command += ["tasks=[same_inputs_2x2,pioneer_hand]", "population=20", "hydra.sweeper.n_trials=2"]
+    command += ["hydra.sweeper.sampler.n_startup_trials=2", f"hydra.sweep.dir={sweep}"]
+    subprocess.run(command, cwd=ROOT, check=True, capture_output=True, text=True, timeout=120)
+    results = [json.loads(p.read_text()) for p in sorted(sweep.rglob("result.json"))]
+    assert len(results) == 2 and all(len(r["runs"]) == 2 for r in results)
+    assert results[0]["learner_settings"]["config"] != results[1]["learner_settings"]["config"]
+    assert "best_value" in (sweep / "optimization_results.yaml").read_text()
