@@ -2,6 +2,7 @@
 (:mod:`~pbga_torch.core.config`, range checks in :mod:`~pbga_torch.core.checks`),
 expression and batched evaluation (:mod:`~pbga_torch.core.express`), per-output neutral
 selection (:mod:`~pbga_torch.core.selection`), variation (:mod:`~pbga_torch.core.variation`),
+gradient refinement (:mod:`~pbga_torch.core.refinement`),
 the short-term memory (:mod:`~pbga_torch.core.memory`), the engine
 (:mod:`~pbga_torch.core.engine`) and the world model it assembles
 (:mod:`~pbga_torch.core.world_model`)."""
@@ -11,6 +12,7 @@ from pbga_torch.core.engine import PBGA, FitnessFunction, GenerationStats
 from pbga_torch.core.express import Phenotype
 from pbga_torch.core.genome import Architecture, Population, pattern_name
 from pbga_torch.core.memory import MemoryPolicy, ShortTermMemory
+from pbga_torch.core.refinement import Inheritance, Refined
 from pbga_torch.core.world_model import ChangeModel, ModuleNetwork, WorldModel, change_targets, changed
 
 __all__ = [
@@ -20,11 +22,13 @@ __all__ = [
     "DType",
     "FitnessFunction",
     "GenerationStats",
+    "Inheritance",
     "MemoryPolicy",
     "ModuleNetwork",
     "PBGAConfig",
     "Phenotype",
     "Population",
+    "Refined",
     "ShortTermMemory",
     "WorldModel",
     "change_targets",

@@ -9,6 +9,7 @@ from dataclasses import dataclass
 import torch
 
 from pbga_torch.core.checks import POSITIVE, PROBABILITY, Flag, Integer, OneOf, check_settings, setting
+from pbga_torch.core.refinement import Inheritance, Refined
 
 
 class Selection(enum.StrEnum):
@@ -57,6 +58,17 @@ class PBGAConfig:
             best on several outputs once); the elites are charged to their outputs'
             selection processes so that the generation stays neutral
             (:mod:`pbga_torch.core.selection`). Needs ``population`` > the outputs.
+        refinement_steps: gradient refinement (:mod:`pbga_torch.core.refinement`): Adam
+            steps per generation on the expressed genes of the ``refined`` individuals, over
+            the short-term memory, after they are evaluated (>= 0; 0, evolution alone,
+            turns it off). It needs a memory: a fitness function gives no gradient, and
+            refinement is not used with one.
+        refinement_rate: Adam's step size for the refinement (> 0).
+        refined: :class:`Refined`, ``"elites"`` (the best expresser of each output) or
+            ``"population"`` (every individual).
+        inheritance: :class:`Inheritance`, ``"lamarckian"`` (refined genes are written
+            back and inherited) or ``"baldwinian"`` (they give the fitness and the world
+            model only).
         eval_budget_bytes: activations of one evaluation chunk stay under this (>= 1);
             the population is evaluated in chunks when it would not fit.
         dtype: :class:`DType` (``"float32"`` or ``"float64"``) of the genes and the evaluation.
@@ -73,6 +85,10 @@ class PBGAConfig:
     tournament_size: int = setting(2, Integer(low=1))
     selection: Selection = setting(Selection.per_output, OneOf(Selection))
     elitism: bool = setting(True, Flag())
+    refinement_steps: int = setting(0, Integer(low=0))
+    refinement_rate: float = setting(0.01, POSITIVE)
+    refined: Refined = setting(Refined.elites, OneOf(Refined))
+    inheritance: Inheritance = setting(Inheritance.lamarckian, OneOf(Inheritance))
     eval_budget_bytes: int = setting(256 * 2**20, Integer(low=1))
     dtype: DType = setting(DType.float32, OneOf(DType))
 

@@ -15,6 +15,7 @@ from pbga_torch.core.config import PBGAConfig
 from pbga_torch.core.express import Phenotype, mask_unexpressed, memory_errors
 from pbga_torch.core.genome import Architecture, Population, pattern_name
 from pbga_torch.core.memory import ShortTermMemory
+from pbga_torch.core.refinement import Inheritance, Refined, refine
 from pbga_torch.core.variation import reproduce
 from pbga_torch.core.world_model import WorldModel
 
@@ -57,8 +58,9 @@ class PBGA:
 
     Each :meth:`step` breeds the next generation from the errors of the previous step
     (nothing the first time), then evaluates the whole population, elites included, on
-    the fitness as it is now; afterwards :attr:`population` and :attr:`errors` belong
-    together.
+    the fitness as it is now, and refines it by gradient when the config asks
+    (``refinement_steps``); afterwards :attr:`population` and :attr:`errors` belong
+    together (with Baldwinian refinement, :attr:`errors` are those of :attr:`learned`).
     """
 
     def __init__(
@@ -91,6 +93,9 @@ class PBGA:
         )
         #: ``[P, n_outputs]`` errors of :attr:`population` at the last step (None before).
         self.errors: torch.Tensor | None = None
+        #: the phenotypes that :attr:`errors` score: :attr:`population` itself, or with
+        #: Baldwinian refinement the population with its refined genes.
+        self.learned: Population = self.population
         self.generation = 0
         #: the short-term memory last stepped on; saved with the engine.
         self.memory: ShortTermMemory | None = None
@@ -106,11 +111,16 @@ class PBGA:
         try:
             population = self.breed() if self.errors is not None else self.population
             errors = self.evaluate(fitness, population)
+            learned = population
+            if self.config.refinement_steps and isinstance(fitness, ShortTermMemory):
+                learned, errors = self.refine(fitness, population, errors)
+                if self.config.inheritance == Inheritance.lamarckian:
+                    population = learned
         except Exception:
             # A failed step (bad fitness, bad memory) leaves the engine as it was.
             self.generator.set_state(generator_state)
             raise
-        self.population, self.errors = population, errors
+        self.population, self.errors, self.learned = population, errors, learned
         self.generation += 1
         if isinstance(fitness, ShortTermMemory):
             self.memory = fitness
@@ -185,6 +195,36 @@ class PBGA:
             )
         return mask_unexpressed(errors.to(population.genes.dtype), patterns)
 
+    def refine(
+        self, memory: ShortTermMemory, population: Population, errors: torch.Tensor
+    ) -> tuple[Population, torch.Tensor]:
+        """Gradient refinement (:func:`pbga_torch.core.refinement.refine`) of the
+        ``refined`` individuals of ``population`` on ``memory``.
+
+        Args:
+            errors: ``[P, n_outputs]`` of ``population`` on ``memory``.
+
+        Returns:
+            the population with the refined genes in place, and its errors ``[P, n_outputs]``.
+        """
+        if self.config.refined == Refined.elites:
+            finite = torch.isfinite(errors).any(0)
+            rows = torch.unique(errors[:, finite].argmin(0))
+        else:
+            rows = torch.arange(len(population), device=self.device)
+        genes = population.genes
+        refined_genes, refined_errors = refine(
+            population[rows],
+            memory.inputs.to(device=genes.device, dtype=genes.dtype),
+            memory.targets.to(device=genes.device, dtype=genes.dtype),
+            self.config.refinement_steps,
+            self.config.refinement_rate,
+            self.config.eval_budget_bytes,
+        )
+        genes, errors = genes.clone(), errors.clone()
+        genes[rows], errors[rows] = refined_genes, refined_errors
+        return Population(self.arch, population.promoters, genes), errors
+
     def _check_memory(self, memory: ShortTermMemory) -> None:
         if (memory.n_inputs, memory.n_outputs) != (self.arch.n_inputs, self.arch.n_outputs):
             raise ValueError(
@@ -219,11 +259,13 @@ class PBGA:
         """The assembled multi-module model of the current population."""
         if self.errors is None:
             raise RuntimeError("world_model() needs errors: call step() first")
-        return WorldModel.assemble(self.population, self.errors)
+        return WorldModel.assemble(self.learned, self.errors)
 
     def state_dict(self) -> dict[str, Any]:
         """Everything needed to resume exactly: population, errors, generation, the
-        random generator's state and the short-term memory."""
+        random generator's state and the short-term memory (and, with Baldwinian
+        refinement, the refined genes)."""
+        learned = None if self.learned is self.population else self.learned.genes.clone()
         return {
             "arch": dataclasses.asdict(self.arch),
             "config": plain_settings(self.config),
@@ -233,6 +275,7 @@ class PBGA:
             "generation": self.generation,
             "generator": self.generator.get_state(),
             "memory": None if self.memory is None else self.memory.state_dict(),
+            "learned_genes": learned,
         }
 
     def load_state_dict(self, state: dict[str, Any], strict: bool = True) -> None:
@@ -278,6 +321,12 @@ class PBGA:
         else:
             self.memory.load_state_dict(state["memory"])
         self.population = population
+        learned = state.get("learned_genes")
+        self.learned = (
+            population
+            if learned is None
+            else Population(self.arch, population.promoters, learned.to(self.device, self.config.torch_dtype))
+        )
         self.errors = None if state["errors"] is None else state["errors"].to(self.device)
         self.generation = int(state["generation"])
         self.generator.set_state(state["generator"])
