@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import torch
 
-from pbga_torch.core.checks import POSITIVE, PROBABILITY, Flag, Integer, OneOf, check_settings, setting
+from pbga_torch.core.checks import POSITIVE, PROBABILITY, Flag, Integer, OneOf, Real, check_settings, setting
 from pbga_torch.core.refinement import Inheritance, Refined
 
 
@@ -46,7 +46,14 @@ class PBGAConfig:
             other parent's unselected intron; 0 (the default) keeps every unit whole, as
             in the paper, where the promoter heads its unit's block.
         mutation_rate: chance, per weight, bias or gain gene, of a Gaussian perturbation.
-        mutation_scale: standard deviation of that perturbation (> 0).
+        mutation_scale: standard deviation of that perturbation (> 0); with
+            ``mutation_adaptation``, every individual's starting one.
+        mutation_adaptation: self-adaptive mutation, as in evolution strategies: the
+            learning rate τ (>= 0) of each individual's own mutation scale, which an
+            offspring inherits (the geometric mean of its parents' when they are crossed)
+            and multiplies by ``exp(τ N(0, 1))`` before mutating its genes with it, so the
+            scale fits the task and shrinks as the models converge. 0 (the default) keeps
+            ``mutation_scale`` for everyone.
         promoter_mutation_rate: chance, per promoter gene, that it flips, in [0, 1].
         tournament_size: candidates per parent draw in each per-output selection (>= 1).
         selection: ``"per_output"`` (the paper's: a neutral selection process per
@@ -81,6 +88,7 @@ class PBGAConfig:
     promoter_crossover_rate: float = setting(0.0, PROBABILITY)
     mutation_rate: float = setting(0.1, PROBABILITY)
     mutation_scale: float = setting(0.5, POSITIVE)
+    mutation_adaptation: float = setting(0.0, Real(low=0.0))
     promoter_mutation_rate: float = setting(0.01, PROBABILITY)
     tournament_size: int = setting(2, Integer(low=1))
     selection: Selection = setting(Selection.per_output, OneOf(Selection))

@@ -36,6 +36,8 @@ class GenerationStats:
         hidden_expressed: fraction of hidden promoters that are on.
         output_expressed: fraction of output promoters that are on.
         mean_expressed_units: ``[n_layers]`` mean expressed units per layer (hidden, outputs).
+        mutation_scale: the median of the individuals' mutation scales (the config's
+            ``mutation_scale`` when they are not self-adaptive).
     """
 
     generation: int
@@ -45,6 +47,7 @@ class GenerationStats:
     hidden_expressed: float
     output_expressed: float
     mean_expressed_units: torch.Tensor
+    mutation_scale: float
 
 
 class PBGA:
@@ -91,6 +94,10 @@ class PBGA:
             self.config.init_scale,
             self.config.torch_dtype,
         )
+        if self.config.mutation_adaptation:
+            self.population.mutation_scales = torch.full(
+                (self.config.population,), self.config.mutation_scale, dtype=self.config.torch_dtype, device=self.device
+            )
         #: ``[P, n_outputs]`` errors of :attr:`population` at the last step (None before).
         self.errors: torch.Tensor | None = None
         #: the phenotypes that :attr:`errors` score: :attr:`population` itself, or with
@@ -157,6 +164,7 @@ class PBGA:
             self.arch,
             torch.cat([kept.promoters, offspring.promoters]),
             torch.cat([kept.genes, offspring.genes]),
+            None if kept.mutation_scales is None else torch.cat([kept.mutation_scales, offspring.mutation_scales]),
         )
 
     def evaluate(self, fitness: Fitness, population: Population | None = None) -> torch.Tensor:
@@ -223,7 +231,7 @@ class PBGA:
         )
         genes, errors = genes.clone(), errors.clone()
         genes[rows], errors[rows] = refined_genes, refined_errors
-        return Population(self.arch, population.promoters, genes), errors
+        return population.with_genes(genes), errors
 
     def _check_memory(self, memory: ShortTermMemory) -> None:
         if (memory.n_inputs, memory.n_outputs) != (self.arch.n_inputs, self.arch.n_outputs):
@@ -253,6 +261,11 @@ class PBGA:
             hidden_expressed=float(hidden.float().mean()),
             output_expressed=float(patterns.float().mean()),
             mean_expressed_units=self.population.expressed_units().float().mean(0),
+            mutation_scale=(
+                self.config.mutation_scale
+                if self.population.mutation_scales is None
+                else float(self.population.mutation_scales.median())
+            ),
         )
 
     def world_model(self) -> WorldModel:
@@ -271,6 +284,9 @@ class PBGA:
             "config": plain_settings(self.config),
             "promoters": self.population.promoters.clone(),
             "genes": self.population.genes.clone(),
+            "mutation_scales": (
+                None if self.population.mutation_scales is None else self.population.mutation_scales.clone()
+            ),
             "errors": None if self.errors is None else self.errors.clone(),
             "generation": self.generation,
             "generator": self.generator.get_state(),
@@ -311,8 +327,17 @@ class PBGA:
                         f"the saved engine has PBGAConfig.{name}={value!r}, this one {ours.get(name)!r} "
                         f"(load_state_dict(state, strict=False) keeps this engine's settings)"
                     )
+        scales = state.get("mutation_scales")
+        if (scales is None) != (not self.config.mutation_adaptation):
+            raise ValueError(
+                f"the saved engine {'has' if scales is not None else 'has no'} self-adaptive mutation scales, "
+                f"but this one's PBGAConfig.mutation_adaptation is {self.config.mutation_adaptation}"
+            )
         population = Population(
-            self.arch, state["promoters"].to(self.device), state["genes"].to(self.device, self.config.torch_dtype)
+            self.arch,
+            state["promoters"].to(self.device),
+            state["genes"].to(self.device, self.config.torch_dtype),
+            None if scales is None else scales.to(self.device, self.config.torch_dtype),
         )
         if state["memory"] is None:
             self.memory = None
@@ -323,9 +348,7 @@ class PBGA:
         self.population = population
         learned = state.get("learned_genes")
         self.learned = (
-            population
-            if learned is None
-            else Population(self.arch, population.promoters, learned.to(self.device, self.config.torch_dtype))
+            population if learned is None else population.with_genes(learned.to(self.device, self.config.torch_dtype))
         )
         self.errors = None if state["errors"] is None else state["errors"].to(self.device)
         self.generation = int(state["generation"])

@@ -104,11 +104,15 @@ class Population:
         arch: the maximum architecture.
         promoters: ``[P, n_units]`` bool, True where the unit is expressed.
         genes: ``[P, n_genes]`` float, inbound weights, bias and gain of every unit.
+        mutation_scales: ``[P]`` float, each individual's own mutation scale, inherited and
+            mutated with its genes (self-adaptive mutation); None where every individual
+            mutates with the config's ``mutation_scale``.
     """
 
     arch: Architecture
     promoters: torch.Tensor
     genes: torch.Tensor
+    mutation_scales: torch.Tensor | None = None
 
     def __post_init__(self) -> None:
         layout = self.arch.layout
@@ -117,6 +121,10 @@ class Population:
         if self.genes.shape != (self.promoters.shape[0], layout.n_genes):
             raise ValueError(
                 f"genes must have shape [{self.promoters.shape[0]}, {layout.n_genes}], got {list(self.genes.shape)}"
+            )
+        if self.mutation_scales is not None and self.mutation_scales.shape != (self.promoters.shape[0],):
+            raise ValueError(
+                f"mutation_scales must have shape [{self.promoters.shape[0]}], got {list(self.mutation_scales.shape)}"
             )
 
     @classmethod
@@ -165,10 +173,16 @@ class Population:
 
     def __getitem__(self, idx: slice | torch.Tensor) -> Population:
         """The individuals at ``idx`` (a slice, which gives views, or ``[K]`` long)."""
-        return Population(self.arch, self.promoters[idx], self.genes[idx])
+        scales = None if self.mutation_scales is None else self.mutation_scales[idx]
+        return Population(self.arch, self.promoters[idx], self.genes[idx], scales)
 
     def clone(self) -> Population:
-        return Population(self.arch, self.promoters.clone(), self.genes.clone())
+        scales = None if self.mutation_scales is None else self.mutation_scales.clone()
+        return Population(self.arch, self.promoters.clone(), self.genes.clone(), scales)
+
+    def with_genes(self, genes: torch.Tensor) -> Population:
+        """The same individuals (promoters, mutation scales) with other ``genes [P, n_genes]``."""
+        return Population(self.arch, self.promoters, genes, self.mutation_scales)
 
 
 def pattern_name(code: int, n_outputs: int) -> str:

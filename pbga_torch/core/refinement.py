@@ -81,11 +81,11 @@ def _refine_chunk(
     with torch.enable_grad():
         for _ in range(steps):
             optimizer.zero_grad(set_to_none=True)
-            errors = _errors(Population(population.arch, population.promoters, genes), inputs, targets)
+            errors = _errors(population.with_genes(genes), inputs, targets)
             (errors * expressed).sum().backward()
             optimizer.step()
     genes = genes.detach()
-    return genes, _errors(Population(population.arch, population.promoters, genes), inputs, targets)
+    return genes, _errors(population.with_genes(genes), inputs, targets)
 
 
 def _errors(population: Population, inputs: torch.Tensor, targets: torch.Tensor) -> torch.Tensor:

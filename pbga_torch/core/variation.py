@@ -9,6 +9,9 @@ import torch
 from pbga_torch.core.config import PBGAConfig
 from pbga_torch.core.genome import Population
 
+#: Self-adaptive mutation scales stay above this: a scale that reached 0 could never grow.
+MIN_MUTATION_SCALE = 1e-4
+
 
 def reproduce(
     population: Population,
@@ -23,8 +26,12 @@ def reproduce(
     and gain) from either parent with even odds, else every unit from the first parent.
     With probability ``promoter_crossover_rate`` (0 by default) its promoters are then
     crossed again on their own, each from either parent, which can switch on the other
-    parent's intron. Then each real gene gets N(0, mutation_scale) noise with probability
+    parent's intron. Then each real gene gets N(0, scale) noise with probability
     ``mutation_rate``, and each promoter flips with probability ``promoter_mutation_rate``.
+    The scale is ``mutation_scale``, or with self-adaptive mutation (the population has
+    ``mutation_scales``) the offspring's own: its first parent's, or the geometric mean of
+    both parents' when it is crossed, times ``exp(mutation_adaptation * N(0, 1))``, and at
+    least :data:`MIN_MUTATION_SCALE`.
     Every operator is symmetric between on and off and between parents, so none changes
     the expected size of the networks.
 
@@ -39,9 +46,12 @@ def reproduce(
     first, second = parents[:, 0], parents[:, 1]
     device = population.device
     genes, promoters = population.genes[first], population.promoters[first]
+    scales = None if population.mutation_scales is None else population.mutation_scales[first]
     crossed, from_second = crossover_mask(len(first), layout.n_units, config.crossover_rate, generator, device)
     if len(crossed):
         donors = second[crossed]
+        if scales is not None:
+            scales[crossed] = (scales[crossed] * population.mutation_scales[donors]).sqrt()
         genes[crossed] = torch.where(
             from_second[:, layout.gene_unit.to(device)], population.genes[donors], genes[crossed]
         )
@@ -49,14 +59,17 @@ def reproduce(
     crossed, from_second = crossover_mask(len(first), layout.n_units, config.promoter_crossover_rate, generator, device)
     if len(crossed):
         promoters[crossed] = torch.where(from_second, population.promoters[second[crossed]], promoters[crossed])
+    if scales is not None:
+        noise = torch.randn(len(scales), generator=generator, device=device, dtype=scales.dtype)
+        scales = (scales * (config.mutation_adaptation * noise).exp()).clamp_(min=MIN_MUTATION_SCALE)
     mutated = bernoulli_positions(genes.numel(), config.mutation_rate, generator, device)
     flat = genes.view(-1)
     noise = torch.randn(len(mutated), generator=generator, device=device, dtype=genes.dtype)
-    flat[mutated] += noise * config.mutation_scale
+    flat[mutated] += noise * (config.mutation_scale if scales is None else scales[mutated // genes.shape[1]])
     flipped = bernoulli_positions(promoters.numel(), config.promoter_mutation_rate, generator, device)
     flat = promoters.view(-1)
     flat[flipped] = ~flat[flipped]
-    return Population(population.arch, promoters, genes)
+    return Population(population.arch, promoters, genes, scales)
 
 
 def crossover_mask(

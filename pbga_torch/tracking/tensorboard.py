@@ -74,6 +74,8 @@ class TensorBoardLogger:
             self.scalar(f"{name}/species/{pattern}", stats.species.get(pattern, 0), step)
         self.scalar(f"{name}/expressed/hidden", stats.hidden_expressed, step)
         self.scalar(f"{name}/expressed/output", stats.output_expressed, step)
+        if engine.population.mutation_scales is not None:
+            self.scalar(f"{name}/mutation_scale", stats.mutation_scale, step)
         if step % self.histogram_every == 0:
             units = engine.population.expressed_units().cpu().numpy()
             layers = [f"hidden{i}" for i in range(len(engine.arch.hidden))] + ["output"]

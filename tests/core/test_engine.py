@@ -329,3 +329,37 @@ def test_single_objective_selection_ranks_each_individual_by_its_best_error():
     for _ in range(3):
         single.step(memory), per_output.step(memory)
     assert torch.equal(single.population.genes, per_output.population.genes)
+
+
+def test_self_adaptive_mutation_scales_shrink_as_the_models_converge():
+    # Selection keeps the offspring whose small steps kept them near their parents' good
+    # genes, so on a task the models converge on the median scale falls. Offspring that
+    # ignored their inherited scale would leave it to drift, and the median would stay
+    # near its start (the failing variant this test was checked against).
+    config = pb.PBGAConfig(population=100, mutation_adaptation=0.3, mutation_scale=0.5)
+    engine = pb.PBGA(ARCH, config, seed=0)
+    memory = filled_memory(40)
+    for _ in range(150):
+        stats = engine.step(memory)
+    assert stats.mutation_scale < 0.2
+    assert engine.population.mutation_scales.shape == (100,)
+
+
+def test_self_adaptive_scales_are_saved_and_refused_by_an_engine_without_them():
+    config = pb.PBGAConfig(population=30, mutation_adaptation=0.3)
+    memory = filled_memory(20)
+    whole = pb.PBGA(ARCH, config, seed=1)
+    first = pb.PBGA(ARCH, config, seed=1)
+    for _ in range(6):
+        whole.step(memory)
+    for _ in range(3):
+        first.step(memory)
+    resumed = pb.PBGA(ARCH, config, seed=5)
+    resumed.load_state_dict(engine_state(first))
+    for _ in range(3):
+        resumed.step(memory)
+    assert torch.equal(resumed.population.mutation_scales, whole.population.mutation_scales)
+    assert torch.equal(resumed.population.genes, whole.population.genes)
+    plain = pb.PBGA(ARCH, pb.PBGAConfig(population=30), seed=1)
+    with pytest.raises(ValueError, match="mutation_adaptation"):
+        plain.load_state_dict(engine_state(first), strict=False)

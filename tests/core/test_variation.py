@@ -117,3 +117,33 @@ def test_bernoulli_positions_are_independent_trials():
     assert hits[-1] > 0
     assert len(bernoulli_positions(50, 0.0, generator, torch.device("cpu"))) == 0
     assert torch.equal(bernoulli_positions(5, 1.0, generator, torch.device("cpu")), torch.arange(5))
+
+
+def with_scales(population: pb.Population, scales: torch.Tensor) -> pb.Population:
+    return pb.Population(population.arch, population.promoters, population.genes, scales)
+
+
+def test_self_adaptive_offspring_mutate_with_their_inherited_scale():
+    population = random_population(ARCH, 40, seed=3)
+    scales = torch.logspace(-3, 0, 40)
+    population = with_scales(population, scales)
+    generator = torch.Generator().manual_seed(0)
+    parents = torch.arange(40).repeat(50)[:, None].expand(-1, 2)  # 50 selfed offspring per parent
+    config = pb.PBGAConfig(**(NO_VARIATION | dict(mutation_rate=1.0, mutation_adaptation=0.2)))
+    children = reproduce(population, parents, config, generator)
+    first = parents[:, 0]
+    # Each offspring's scale is its parent's times a log-normal factor of spread 0.2.
+    log_factor = (children.mutation_scales / scales[first]).log()
+    assert abs(float(log_factor.mean())) < 0.03
+    assert abs(float(log_factor.std()) - 0.2) < 0.02
+    # Its genes moved by N(0, its own scale): the spread of the moves over its scale is 1.
+    moves = (children.genes - population.genes[first]) / children.mutation_scales[:, None]
+    assert abs(float(moves.std()) - 1.0) < 0.02
+
+
+def test_crossed_offspring_take_the_geometric_mean_of_their_parents_scales():
+    population = with_scales(random_population(ARCH, 2, seed=4), torch.tensor([0.01, 1.0]))
+    parents = torch.tensor([[0, 1]]).expand(200, -1)
+    config = pb.PBGAConfig(**(NO_VARIATION | dict(crossover_rate=1.0, mutation_adaptation=1e-9)))
+    children = reproduce(population, parents, config, torch.Generator().manual_seed(0))
+    torch.testing.assert_close(children.mutation_scales, torch.full((200,), 0.1))
