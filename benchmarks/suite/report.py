@@ -8,7 +8,8 @@ Writes into ``--out`` (default: the first folder):
 - ``suite.md``: on the fixed memories, a table at each budget of the median over seeds
   of the mean error over outputs (MSE / variance; the worst output's in brackets), then
   each learner's ratio to the best evolutionary peer (the lowest median of fixed_ga, snes,
-  cmaes and ga) and to Adam; the same for the streams' prequential errors;
+  cmaes and ga) and to Adam, and the generations (or Adam steps) each made; the same for
+  the streams' prequential errors, with the learning time each spent;
 - ``<task>.png``: each task's error against learning time (fixed memories; median over
   seeds, the band their range) or its windowed prequential error along the stream.
 """
@@ -33,6 +34,8 @@ from pbga_torch.tracking.figures import save_png
 
 #: The order of the tables' columns and the figures' legends.
 ORDER = tuple(LEARNERS)
+#: A stream's figure averages each window of the curve with the windows before it, this many in all.
+SMOOTHING = 5
 
 
 def load_runs(folders: Sequence[Path]) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
@@ -94,6 +97,13 @@ def error_table(rows: dict[str, dict[str, tuple[float, float]]]) -> str:
     return markdown_table(["task", *learners], lines)
 
 
+def count_table(rows: dict[str, dict[str, float]], spec: str) -> str:
+    """``rows``: ``{row: {learner: value}}``, one number per cell, formatted by ``spec``."""
+    learners = [name for name in ORDER if any(name in row for row in rows.values())]
+    lines = [[label, *(format(row[n], spec) if n in row else "" for n in learners)] for label, row in rows.items()]
+    return markdown_table(["task", *learners], lines)
+
+
 def ratio_table(rows: dict[str, dict[str, tuple[float, float]]]) -> str:
     """Each learner's median mean error over the best evolutionary peer's and over Adam's,
     ``"r_evolutionary / r_adam"``, with the geometric mean over the rows last."""
@@ -150,6 +160,12 @@ def markdown(runs: list[dict[str, Any]], machines: list[dict[str, Any]]) -> str:
                 "\nRatios (to the best evolutionary peer / to Adam):\n",
                 ratio_table(rows),
             ]
+        last = str(budgets[-1])
+        learns = {
+            t: {n: statistics.median(x["at_budget"][last]["learns"] for x in r) for n, r in v.items()}
+            for t, v in memory.items()
+        }
+        parts += [f"\nGenerations (Adam: steps) by {budgets[-1]:g} s, median over seeds:\n", count_table(learns, ".0f")]
     if streams:
         rows = {}
         for task, learners in streams.items():
@@ -158,12 +174,19 @@ def markdown(runs: list[dict[str, Any]], machines: list[dict[str, Any]]) -> str:
                 for part in ("before_switch", "after_switch"):
                     rows[f"{task}, {part.replace('_', ' ')}"] = {n: median_of(r, part) for n, r in learners.items()}
         generations = sorted({r["generations_per_pair"] for v in streams.values() for rs in v.values() for r in rs})
+        pairs = {t: next(iter(v.values()))[0]["curve"][-1]["pairs"] + 1 for t, v in streams.items()}
         parts += [
             f"## Streams (prequential; generations per pair: {', '.join(map(str, generations))}, equal compute)\n",
+            "Pairs streamed: " + ", ".join(f"{t} {n}" for t, n in pairs.items()) + ".\n",
             error_table(rows),
             "\nRatios (to the best evolutionary peer / to Adam):\n",
             ratio_table(rows),
         ]
+        seconds = {
+            t: {n: statistics.median(x["curve"][-1]["seconds"] for x in r) for n, r in v.items()}
+            for t, v in streams.items()
+        }
+        parts += ["\nLearning time over the whole stream (s), median over seeds:\n", count_table(seconds, ".3g")]
     if skipped:
         parts.append("\nNot applicable: " + ", ".join(f"{learner} on {task}" for task, learner in skipped) + ".\n")
     processors = sorted({f"{m['processor']}, torch {m['torch']}, {m['threads']} thread" for m in machines})
@@ -191,25 +214,32 @@ def memory_figure(task: str, learners: dict[str, list[dict[str, Any]]]) -> Figur
         axes.axvline(budget, color="0.6", linestyle=":", linewidth=1)
     axes.set_xscale("log")
     axes.set_xlabel("learning time (s)")
-    axes.set_ylabel("test error, mean over outputs (MSE / variance)")
+    axes.set_ylabel("held-out error")
     return _finish(figure, axes, task)
 
 
 def stream_figure(task: str, learners: dict[str, list[dict[str, Any]]]) -> Figure:
-    """Windowed prequential mean error along the stream, the median over seeds and its range."""
+    """The prequential mean error along the stream over windows of :data:`SMOOTHING`
+    curve points, the median over seeds and its range."""
     figure, axes = _axes()
     for name, runs in learners.items():
         pairs = [p["pairs"] for p in runs[0]["curve"]]
-        windows = list(zip(*[[p["window_mean"] for p in r["curve"]] for r in runs]))
+        windows = list(zip(*[_smoothed([p["window_mean"] for p in r["curve"]]) for r in runs]))
         line = axes.plot(pairs, [statistics.median(w) for w in windows], label=name)[0]
         low, high = [min(w) for w in windows], [max(w) for w in windows]
         axes.fill_between(pairs, low, high, color=line.get_color(), alpha=0.15)
     switch = next(iter(learners.values()))[0]["task_settings"].get("switch_at")
     if switch is not None:
         axes.axvline(switch, color="0.4", linestyle="--", linewidth=1, label="switch")
+    every = next(iter(learners.values()))[0]["task_settings"]["curve_every"]
     axes.set_xlabel("pair")
-    axes.set_ylabel("prequential error per window, mean over outputs (MSE / variance)")
+    axes.set_ylabel(f"prequential error, last {SMOOTHING * every} pairs")
     return _finish(figure, axes, task)
+
+
+def _smoothed(values: list[float]) -> list[float]:
+    """The mean of each value and the ``SMOOTHING - 1`` before it (fewer at the start)."""
+    return [statistics.fmean(values[max(0, k + 1 - SMOOTHING) : k + 1]) for k in range(len(values))]
 
 
 def _at(curve: list[dict[str, Any]], time: float) -> float | None:
@@ -225,7 +255,7 @@ def _axes() -> tuple[Figure, Any]:
 
 def _finish(figure: Figure, axes: Any, task: str) -> Figure:
     axes.set_yscale("log")
-    axes.set_title(task)
+    axes.set_title(f"{task}: MSE / variance, mean over outputs")
     axes.grid(True, which="both", alpha=0.3)
     axes.legend(fontsize="small", loc="center left", bbox_to_anchor=(1.0, 0.5))
     figure.tight_layout()
