@@ -25,7 +25,9 @@ import torch
 
 from benchmarks.suite.peers import Peer
 from benchmarks.suite.tasks import Memory, Stream
+from pbga_torch.baselines import Persistence
 from pbga_torch.core.memory import ShortTermMemory
+from pbga_torch.core.world_model import change_targets, changed
 
 #: ``sample(curve point) -> None``: called with every point as it is recorded.
 Listener = Callable[[dict[str, Any]], None]
@@ -107,7 +109,8 @@ def run_memory(task: Memory, peer: Peer, budgets: Sequence[float], times: Sequen
 
 
 def run_stream(task: Stream, peer: Peer, listen: Listener) -> dict:
-    """Stream the task's pairs: predict each (from the second on), store it, learn.
+    """Stream the task's pairs: predict each (from the second on), store it, learn. With
+    ``task.predict_change`` every learner but persistence learns and predicts the change.
 
     Returns:
         ``curve``: a point every ``task.curve_every`` pairs and at the last (``pairs``
@@ -121,10 +124,13 @@ def run_stream(task: Stream, peer: Peer, listen: Listener) -> dict:
     variance = targets[1:].var(0, unbiased=False)
     squared = torch.zeros(len(inputs) - 1, task.arch.n_outputs)  # row t - 1: pair t's
     clock, curve, last = Clock(), [], 0
+    change = task.predict_change and not isinstance(peer.learner, Persistence)
     for t in range(len(inputs)):
+        current = inputs[t : t + 1, : task.arch.n_outputs]
         if t > 0:
-            squared[t - 1] = (peer.learner.predict(inputs[t : t + 1])[0] - targets[t]).square()
-        memory.add(inputs[t : t + 1], targets[t : t + 1])
+            predicted = peer.learner.predict(inputs[t : t + 1])
+            squared[t - 1] = ((changed(current, predicted) if change else predicted)[0] - targets[t]).square()
+        memory.add(inputs[t : t + 1], change_targets(current, targets[t : t + 1]) if change else targets[t : t + 1])
         clock.time(lambda: peer.learner.learn(memory))
         if t > 0 and (t % task.curve_every == 0 or t == len(inputs) - 1):
             point = {

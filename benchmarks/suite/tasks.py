@@ -164,6 +164,7 @@ STREAM_FIELDS = (
     "memory_policy",
     "hidden",
     "generations_per_pair",
+    "predict_change",
 )
 
 
@@ -174,8 +175,9 @@ class StreamTask:
     Attributes:
         name: the task's name (its file's).
         replay: how the log is read and learnt, as in the replay task: the log, ``stride``,
-            ``start``, ``pairs``, the short-term memory and ``hidden``, and the budget,
-            ``generations_per_pair`` (the other learners get the same compute per pair).
+            ``start``, ``pairs``, the short-term memory and ``hidden``, the budget,
+            ``generations_per_pair`` (the other learners get the same compute per pair),
+            and ``predict_change`` (true by default, as in the replay task).
         switch_at: from this pair on (>= 1) the sensors are rewired; None: never.
         switch_permutation: the rewiring, a permutation of the sensors: after the switch,
             sensor i reads what sensor ``switch_permutation[i]`` read, in the inputs and
@@ -230,6 +232,8 @@ class Stream:
         inputs: ``[N, n_inputs]``; targets: ``[N, n_outputs]``, pair t's, in the order streamed.
         memory_capacity, memory_policy: the short-term memory every learner learns from.
         generations_per_pair: the compute budget per pair.
+        predict_change: the learners but persistence learn the change of the readings and
+            predict readings from it (:attr:`~pbga_torch.tasks.replay.ReplayConfig.predict_change`).
         switch_at: the first rewired pair, or None.
         output_names: one per output.
         curve_every: pairs between two recorded points of the curve.
@@ -243,6 +247,7 @@ class Stream:
     memory_capacity: int
     memory_policy: MemoryPolicy
     generations_per_pair: int
+    predict_change: bool
     switch_at: int | None
     output_names: tuple[str, ...]
     curve_every: int
@@ -435,6 +440,7 @@ def stream(settings: StreamTask) -> Stream:
         memory_capacity=config.memory_capacity,
         memory_policy=config.memory_policy,
         generations_per_pair=config.generations_per_pair,
+        predict_change=config.predict_change,
         switch_at=settings.switch_at,
         output_names=log.sensor_names,
         curve_every=settings.curve_every,

@@ -46,6 +46,9 @@ task:
   memory_policy: fifo
   hidden: [8, 8]
   generations_per_pair: 3
+  # Learn the change of the sensors (0.5 + (next - current) / 2), as the MDB does; false:
+  # learn the next readings.
+  predict_change: true
   mlp_learning_rate: 0.0003
   # null: the Adam steps that cost what the PBGA's generations cost (equal compute).
   mlp_steps_per_pair: null

@@ -28,11 +28,12 @@ from matplotlib.figure import Figure
 from omegaconf import DictConfig, OmegaConf
 
 from pbga_torch import baselines
-from pbga_torch.core.checks import POSITIVE, WIDTHS, Integer, Maybe, OneOf, Real, check_settings, setting
+from pbga_torch.core.checks import POSITIVE, WIDTHS, Flag, Integer, Maybe, OneOf, Real, check_settings, setting
 from pbga_torch.core.config import PBGAConfig
 from pbga_torch.core.engine import PBGA
 from pbga_torch.core.genome import Architecture
 from pbga_torch.core.memory import MemoryPolicy, ShortTermMemory
+from pbga_torch.core.world_model import change_targets, changed
 from pbga_torch.data.streams import ActionPerceptionStream, StreamConfig, load_stream
 from pbga_torch.tasks.checkpoints import CheckpointConfig, deferred_interruptions, save_checkpoint, settings_record
 from pbga_torch.tasks.settings import ConfigError, RunConfig, checked, flush_denormals, run_config
@@ -65,6 +66,10 @@ class ReplayConfig:
         memory_policy: its replacement policy (:class:`~pbga_torch.core.memory.MemoryPolicy`).
         hidden: the maximum hidden layers, e.g. ``[8, 8]``.
         generations_per_pair: PBGA generations after each new pair (>= 1).
+        predict_change: every learner but persistence learns the change of the sensors,
+            ``0.5 + (next - current) / 2`` (:func:`~pbga_torch.core.world_model.change_targets`),
+            and its prediction is turned back into sensor values, as the MDB's world
+            models do (``mdb.predict_change``); False: they learn the next readings.
         mlp_learning_rate: Adam's step size (> 0).
         mlp_steps_per_pair: Adam steps per pair (>= 1), None for the steps that cost
             what the PBGA's generations cost (:func:`~pbga_torch.baselines.equal_compute_steps`).
@@ -80,6 +85,7 @@ class ReplayConfig:
     memory_policy: MemoryPolicy = setting(MemoryPolicy.fifo, OneOf(MemoryPolicy))
     hidden: tuple[int, ...] = setting((8, 8), WIDTHS)
     generations_per_pair: int = setting(3, Integer(low=1))
+    predict_change: bool = setting(True, Flag())
     mlp_learning_rate: float = setting(3e-4, POSITIVE)
     mlp_steps_per_pair: int | None = setting(None, Maybe(Integer(low=1)))
     last_fraction: float = setting(0.25, Real(0.0, 1.0, low_open=True))
@@ -179,7 +185,7 @@ def run(
     ):
         progress.resume_at(state.pairs)
         while state.pairs < len(inputs):
-            prequential_step(learners, memory, inputs, targets, state, logger)
+            prequential_step(learners, memory, inputs, targets, state, logger, config.predict_change)
             if state.pairs % settings.checkpoint.every == 0 or state.pairs == len(inputs) or stop.requested:
                 save()
             done = max(state.pairs - 1, 1)
@@ -270,22 +276,29 @@ def prequential_step(
     targets: torch.Tensor,
     state: ReplayState,
     logger: TensorBoardLogger,
+    predict_change: bool = False,
 ) -> None:
     """Stream pair ``t = state.pairs``: predict it with every current model (from pair 1
     on), store it in ``memory``, let every learner learn, and count it in ``state``; logged
     at step t.
 
     Args:
-        inputs: ``[N, n_inputs]``; targets: ``[N, n_outputs]``.
+        inputs: ``[N, n_inputs]``, the sensors first; targets: ``[N, n_outputs]``.
+        predict_change: ``memory`` holds change targets, and the learners but persistence
+            predict the change (:attr:`ReplayConfig.predict_change`).
     """
     t = state.pairs
     pair_inputs, pair_targets = inputs[t : t + 1], targets[t : t + 1]
+    current = pair_inputs[:, : pair_targets.shape[1]]
     if t > 0:
         for name, learner in learners.items():
-            state.predictions[name][t - 1] = learner.predict(pair_inputs)[0]
+            predicted = learner.predict(pair_inputs)
+            if predict_change and name != "persistence":
+                predicted = changed(current, predicted)
+            state.predictions[name][t - 1] = predicted[0]
             state.running[name] += float((state.predictions[name][t - 1] - pair_targets[0]).square().mean())
             logger.scalar(f"replay/prequential_mse/{name}", state.running[name] / t, t)
-    memory.add(pair_inputs, pair_targets)
+    memory.add(pair_inputs, change_targets(current, pair_targets) if predict_change else pair_targets)
     for name, learner in learners.items():
         began = time.perf_counter()
         learner.learn(memory)

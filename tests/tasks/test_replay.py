@@ -84,6 +84,39 @@ def test_the_summary_says_which_mapping_and_compute_it_used(short_run):
     assert summary["compute"]["adam_steps_per_pair"] == 100 and summary["compute"]["equal_compute"]
 
 
+class NoChange:
+    """A learner that always predicts the change target of no change."""
+
+    def learn(self, memory):
+        self.memory = memory
+
+    def predict(self, inputs):
+        return torch.full((len(inputs), 2), 0.5)
+
+
+@pytest.mark.parametrize("predict_change", [True, False])
+def test_with_predict_change_the_memory_holds_changes_and_predictions_are_readings(predict_change):
+    inputs = torch.tensor([[0.2, 0.6, 1.0], [0.4, 0.5, 0.0], [0.1, 0.9, 1.0]])
+    targets = torch.cat([inputs[1:, :2], torch.tensor([[0.3, 0.3]])])
+    engine = pbga_torch.PBGA(pbga_torch.Architecture(3, (4,), 2), pbga_torch.PBGAConfig(population=10))
+    learners = {
+        "persistence": pbga_torch.baselines.Persistence(2),
+        "no_change": NoChange(),
+        "pbga": pbga_torch.baselines.EvolvedLearner(engine, generations=1),
+    }
+    memory = pbga_torch.ShortTermMemory(8, 3, 2)
+    state = replay.ReplayState.start(tuple(learners), 3, 2, torch.device("cpu"))
+    for _ in range(3):
+        replay.prequential_step(learners, memory, inputs, targets, state, NullLogger(), predict_change)
+    if predict_change:
+        torch.testing.assert_close(memory.targets, 0.5 + (targets - inputs[:, :2]) / 2)
+        # Predicting no change is predicting the current readings: persistence.
+        torch.testing.assert_close(state.predictions["no_change"], state.predictions["persistence"])
+    else:
+        torch.testing.assert_close(memory.targets, targets)
+        torch.testing.assert_close(state.predictions["no_change"], torch.full((2, 2), 0.5))
+
+
 def test_the_default_mlp_gets_the_pbga_compute():
     learners = replay.make_learners(replay_settings(), 6, 4)
     assert learners["adam_mlp"].steps_per_learn == 100  # 100 individuals x 3 generations / 3
@@ -209,10 +242,10 @@ def stopped_at(monkeypatch: pytest.MonkeyPatch, pair: int, sig: signal.Signals) 
     """Send ``sig`` to this process while pair ``pair`` is streamed, before it is stored."""
     real_step = replay.prequential_step
 
-    def interrupted(learners, memory, inputs, targets, state, logger):
+    def interrupted(learners, memory, inputs, targets, state, *rest):
         if state.pairs == pair:
             os.kill(os.getpid(), sig)
-        real_step(learners, memory, inputs, targets, state, logger)
+        real_step(learners, memory, inputs, targets, state, *rest)
 
     monkeypatch.setattr(replay, "prequential_step", interrupted)
 
