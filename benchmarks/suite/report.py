@@ -50,6 +50,7 @@ def load_runs(folders: Sequence[Path]) -> tuple[list[dict[str, Any]], list[dict[
             result = json.loads(path.read_text())
             machines.append({"file": str(path), **result["machine"]})
             for run in result["runs"]:
+                run = {**run, "learner": variant_name(run["learner"], result["learner_settings"])}
                 key = (run["task"], run["learner"], run["seed"])
                 if key in seen:
                     raise ValueError(
@@ -62,11 +63,29 @@ def load_runs(folders: Sequence[Path]) -> tuple[list[dict[str, Any]], list[dict[
     return runs, machines
 
 
+def variant_name(learner: str, settings: dict[str, Any]) -> str:
+    """The learner's column: its name, followed by the engine settings it was given beyond
+    the defaults (``"pbga refinement_steps=30"``), so that variants of one learner, run as
+    separate sweeps, sit side by side."""
+    given = {k: v for k, v in (settings.get("config") or {}).items() if v is not None and k != "population"}
+    return " ".join([learner, *(f"{k}={v}" for k, v in sorted(given.items()))])
+
+
+def order_key(name: str) -> tuple[int, str]:
+    """Columns in :data:`ORDER`, each learner's variants after it."""
+    return ORDER.index(name.split(" ")[0]), name
+
+
+def columns(rows: dict[str, dict[str, Any]]) -> list[str]:
+    """The learners of ``rows`` (``{row: {learner: ...}}``) in :func:`order_key` order."""
+    return sorted({name for row in rows.values() for name in row}, key=order_key)
+
+
 def grouped(runs: list[dict[str, Any]]) -> dict[str, dict[str, list[dict[str, Any]]]]:
     """``{task: {learner: [runs over seeds]}}`` of the runs that were not skipped, learners
     in :data:`ORDER`."""
     table: dict[str, dict[str, list[dict[str, Any]]]] = defaultdict(dict)
-    for run in sorted(runs, key=lambda r: (r["task"], ORDER.index(r["learner"]), r["seed"])):
+    for run in sorted(runs, key=lambda r: (r["task"], order_key(r["learner"]), r["seed"])):
         if "skipped" not in run:
             table[run["task"]].setdefault(run["learner"], []).append(run)
     return dict(table)
@@ -81,7 +100,7 @@ def median_of(runs: list[dict[str, Any]], part: str, budget: str | None = None) 
 
 def error_table(rows: dict[str, dict[str, tuple[float, float]]]) -> str:
     """``rows``: ``{row: {learner: (mean, worst)}}``, the best mean of a row in bold."""
-    learners = [name for name in ORDER if any(name in row for row in rows.values())]
+    learners = columns(rows)
     lines = []
     for label, row in rows.items():
         best = min(mean for mean, _ in row.values())
@@ -99,7 +118,7 @@ def error_table(rows: dict[str, dict[str, tuple[float, float]]]) -> str:
 
 def count_table(rows: dict[str, dict[str, float]], spec: str) -> str:
     """``rows``: ``{row: {learner: value}}``, one number per cell, formatted by ``spec``."""
-    learners = [name for name in ORDER if any(name in row for row in rows.values())]
+    learners = columns(rows)
     lines = [[label, *(format(row[n], spec) if n in row else "" for n in learners)] for label, row in rows.items()]
     return markdown_table(["task", *learners], lines)
 
@@ -107,7 +126,7 @@ def count_table(rows: dict[str, dict[str, float]], spec: str) -> str:
 def ratio_table(rows: dict[str, dict[str, tuple[float, float]]]) -> str:
     """Each learner's median mean error over the best evolutionary peer's and over Adam's,
     ``"r_evolutionary / r_adam"``, with the geometric mean over the rows last."""
-    learners = [name for name in ORDER if any(name in row for row in rows.values())]
+    learners = columns(rows)
     lines, logs = [], defaultdict(list)
     for label, row in rows.items():
         peers = {name: row[name][0] for name in EVOLUTIONARY if name in row}

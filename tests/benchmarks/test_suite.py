@@ -259,6 +259,15 @@ def test_the_report_builds_a_table_at_each_budget_and_a_figure_per_task(tmp_path
     assert len(json.loads((out / "suite.json").read_text())["runs"]) == 14
 
 
+def test_the_report_sets_a_learner_with_other_engine_settings_beside_it(tmp_path):
+    overrides = ("task.n_train=64", "task.n_test=64", "tensorboard=false")
+    job(tmp_path / "plain", "shared_4x4", "pbga", 0, overrides)
+    job(tmp_path / "refined", "shared_4x4", "pbga", 0, (*overrides, "+learner.config.refinement_steps=2"))
+    out = tmp_path / "report"
+    report.write([tmp_path / "plain", tmp_path / "refined"], out)
+    assert "| task | pbga | pbga refinement_steps=2 |" in (out / "suite.md").read_text()
+
+
 def test_a_job_over_a_list_of_tasks_returns_their_geometric_mean(tmp_path):
     listed = ("tasks=[shared_4x4,same_inputs_2x2]", "tensorboard=false")
     result = job(tmp_path, "shared_4x4", "least_squares", 0, listed)
