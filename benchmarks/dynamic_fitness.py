@@ -1,5 +1,6 @@
-"""Dynamic fitness: PBGA, PBGA without promoter mutation and the fixed-topology GA when
-the function to model switches every ``period`` generations.
+"""Dynamic fitness: PBGA, its variants (no promoter mutation, rarer promoter flips,
+self-adaptive mutation, gradient refinement) and the fixed-topology GA (with and without
+refinement) when the function to model switches every ``period`` generations.
 
     python -m benchmarks.dynamic_fitness                      # 10 seeds -> benchmarks/results/dynamic_fitness/
     python -m benchmarks.dynamic_fitness --seeds 3 --period 40 --phases 6 --out /tmp/dynamic
@@ -61,11 +62,21 @@ FUNCTIONS: dict[str, Callable[[torch.Tensor], torch.Tensor]] = {
     "gaussian_bump": gaussian_bump,
 }
 
+#: Adam steps per generation of the refined variants (PBGAConfig.refinement_steps).
+REFINEMENT_STEPS = 10
+
 #: name -> the variant's config made from the shared one
 VARIANTS: dict[str, Callable[[pb.PBGAConfig], pb.PBGAConfig]] = {
     "pbga": lambda config: config,
     "pbga_no_promoter_mutation": lambda config: dataclasses.replace(config, promoter_mutation_rate=0.0),
+    # Introns persist longer when promoters flip five times more rarely than by default.
+    "pbga_rare_promoter_flips": lambda config: dataclasses.replace(config, promoter_mutation_rate=0.002),
+    "pbga_self_adaptive": lambda config: dataclasses.replace(config, mutation_adaptation=0.2),
+    "pbga_refined": lambda config: dataclasses.replace(config, refinement_steps=REFINEMENT_STEPS),
     "fixed_topology_ga": fixed_topology_config,
+    "fixed_topology_ga_refined": lambda config: dataclasses.replace(
+        fixed_topology_config(config), refinement_steps=REFINEMENT_STEPS
+    ),
 }
 
 SCHEDULES = ("cycle", "random")
