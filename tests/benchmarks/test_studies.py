@@ -74,7 +74,8 @@ def test_the_dynamic_study_writes_its_table_and_figures(dynamic_results):
     for name in ("dynamic_fitness.md", "dynamic_fitness_switches.png", "dynamic_fitness_run.png"):
         assert (out / name).stat().st_size > 0
     table = (out / "dynamic_fitness.md").read_text()
-    assert table.count("| cycle |") == 3 and table.count("| random |") == 3
+    n = len(dynamic_fitness.VARIANTS)
+    assert table.count("| cycle |") == n and table.count("| random |") == n
     runs = results["schedules"]["cycle"]["pbga"]
     assert [r["seed"] for r in runs] == [0, 1] and len(runs[0]["errors"]) == 75
 
