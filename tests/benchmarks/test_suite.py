@@ -278,7 +278,10 @@ def test_a_job_over_a_list_of_tasks_returns_their_geometric_mean(tmp_path):
 
 def test_every_task_and_learner_config_composes_and_checks():
     with initialize_config_module(version_base="1.3", config_module="benchmarks.suite.conf"):
-        for task, learner in itertools.zip_longest(TASK_NAMES, LEARNER_NAMES, fillvalue="pbga"):
+        # Without evotorch, an EvoTorch learner is refused when its settings are checked
+        # (test_the_evotorch_peers_name_the_bench_extra_when_evotorch_is_missing).
+        learners = [name for name in LEARNER_NAMES if EVOTORCH or name not in peers.EVOTORCH_LEARNERS]
+        for task, learner in itertools.zip_longest(TASK_NAMES, learners, fillvalue="pbga"):
             settings = app.job_settings(compose("suite", [f"task={task}", f"learner={learner}"]))
             assert settings.tasks[0].name == task and settings.learner.name == learner
         with pytest.raises(ConfigError, match=r"budgets must increase"):

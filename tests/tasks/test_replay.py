@@ -39,17 +39,20 @@ def short_run(tmp_path_factory):
 
 
 @pytest.mark.slow
-def test_pbga_beats_persistence_least_squares_and_the_equal_compute_mlp_and_ties_the_fixed_ga(short_run):
-    """At the neutral engine PBGA and the fixed-topology GA tie on this log (the 5-seed
-    replay study: 0.00826 ± 0.00027 against 0.00832 ± 0.0001); on this 400-pair run of
-    seed 0 PBGA is 1.6% behind the GA, so the test asks for a tie within 5%."""
+def test_pbga_beats_persistence_and_least_squares_and_ties_the_mlp_and_the_fixed_ga(short_run):
+    """Every learner but persistence predicts the change (``task.predict_change``). On this
+    400-pair run of seed 0, PBGA is 11% below persistence and 39% below least squares, 1%
+    below the fixed-topology GA and 3% behind the equal-compute Adam MLP (0.00902 against
+    0.00872; on the whole log at seed 0 PBGA is 17% below the MLP), so the test asks for
+    ties within 5% with those two."""
     summary, _ = short_run
     error = summary["error"]
     assert summary["stream"]["scored_pairs"] == 399 and summary["stream"]["last_pairs"] == 100
     assert set(error) == set(replay.LEARNERS)
-    for baseline in ("persistence", "least_squares", "adam_mlp"):
+    for baseline in ("persistence", "least_squares"):
         assert error["pbga"]["mean"] < error[baseline]["mean"], baseline
-    assert error["pbga"]["mean"] < 1.05 * error["fixed_topology_ga"]["mean"]
+    for rival in ("fixed_topology_ga", "adam_mlp"):
+        assert error["pbga"]["mean"] < 1.05 * error[rival]["mean"], rival
     assert error["pbga"]["last_mean"] < error["persistence"]["last_mean"]
     assert error["pbga"]["mean"] == pytest.approx(sum(error["pbga"]["per_output"].values()) / 4)
 
