@@ -161,18 +161,30 @@ class EvolvedLearner:
     def __init__(self, engine: PBGA, generations: int) -> None:
         self.engine = engine
         self.generations = generations
-        self.model: WorldModel | None = None
+        self._model: WorldModel | None = None
+        self._assembled_at = -1  # the engine generation _model was assembled at
+
+    @property
+    def model(self) -> WorldModel | None:
+        """The world model of the last generation (None before any ``learn``), assembled
+        when first asked for: a learner stepped many times between predictions (the
+        suite's fixed memories) assembles it only for the generations it predicts with."""
+        if self.engine.errors is None:
+            return None
+        if self._assembled_at != self.engine.generation:
+            self._model, self._assembled_at = self.engine.world_model(), self.engine.generation
+        return self._model
 
     def learn(self, memory: ShortTermMemory) -> None:
         for _ in range(self.generations):
             self.engine.step(memory)
-        self.model = self.engine.world_model()
 
     def predict(self, inputs: torch.Tensor) -> torch.Tensor:
-        if self.model is None:
+        model = self.model
+        if model is None:
             raise RuntimeError("predict() needs learn() first")
         with torch.no_grad():
-            return self.model(inputs.to(self.engine.population.genes.dtype)).to(inputs.dtype)
+            return model(inputs.to(self.engine.population.genes.dtype)).to(inputs.dtype)
 
     def state_dict(self) -> dict[str, Any]:
         """The engine's state (:meth:`~pbga_torch.core.engine.PBGA.state_dict`: population,
@@ -181,7 +193,14 @@ class EvolvedLearner:
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.engine.load_state_dict(state["engine"])
-        self.model = None if self.engine.errors is None else self.engine.world_model()
+        self._assembled_at = -1
+
+
+def predicts_change(learner: Learner, predict_change: bool) -> bool:
+    """Whether ``learner``'s predictions are changes (:func:`~pbga_torch.core.world_model.change_targets`)
+    to turn back into readings: every learner's when a stream learns the change, but
+    persistence's, which are the readings themselves."""
+    return predict_change and not isinstance(learner, Persistence)
 
 
 def fixed_topology_config(config: PBGAConfig) -> PBGAConfig:

@@ -25,7 +25,7 @@ import torch
 
 from benchmarks.suite.peers import Peer
 from benchmarks.suite.tasks import Memory, Stream
-from pbga_torch.baselines import Persistence
+from pbga_torch.baselines import predicts_change
 from pbga_torch.core.memory import ShortTermMemory
 from pbga_torch.core.world_model import change_targets, changed
 
@@ -124,7 +124,7 @@ def run_stream(task: Stream, peer: Peer, listen: Listener) -> dict:
     variance = targets[1:].var(0, unbiased=False)
     squared = torch.zeros(len(inputs) - 1, task.arch.n_outputs)  # row t - 1: pair t's
     clock, curve, last = Clock(), [], 0
-    change = task.predict_change and not isinstance(peer.learner, Persistence)
+    change = predicts_change(peer.learner, task.predict_change)
     for t in range(len(inputs)):
         current = inputs[t : t + 1, : task.arch.n_outputs]
         if t > 0:

@@ -211,7 +211,7 @@ def make_peer(settings: LearnerSettings, task: Task, seed: int, population: int)
         config = settings.pbga_config()
         if name == "fixed_ga":
             config = baselines.fixed_topology_config(config)
-        return Peer(EvolvedPeer(PBGA(arch, config, seed=seed), generations), anytime=True)
+        return Peer(baselines.EvolvedLearner(PBGA(arch, config, seed=seed), generations), anytime=True)
     if name in EVOTORCH_LEARNERS:
         return Peer(EvoTorchPeer(settings, arch, seed, generations, re_evaluate=not fixed), anytime=True)
     if name == "adam":
@@ -226,21 +226,6 @@ def make_peer(settings: LearnerSettings, task: Task, seed: int, population: int)
             f"(a recorded or stream task); {task.name} is not one"
         )
     return Peer(baselines.Persistence(arch.n_outputs), anytime=False)
-
-
-class EvolvedPeer(baselines.EvolvedLearner):
-    """A PBGA engine whose world model is assembled when a prediction is asked for, not
-    after every ``learn``: on a fixed memory most generations are never predicted with."""
-
-    def learn(self, memory: ShortTermMemory) -> None:
-        for _ in range(self.generations):
-            self.engine.step(memory)
-        self.model = None
-
-    def predict(self, inputs: torch.Tensor) -> torch.Tensor:
-        if self.model is None:
-            self.model = self.engine.world_model()
-        return super().predict(inputs)
 
 
 class DenseNetworks:

@@ -62,8 +62,8 @@ def refine(
         genes ``[K, n_genes]`` after refinement and their errors ``[K, n_outputs]``
         (+inf where an output is not expressed).
     """
-    genes = population.genes.clone()
-    errors = torch.empty(len(population), population.arch.n_outputs, dtype=genes.dtype, device=genes.device)
+    genes = torch.empty_like(population.genes)
+    errors = genes.new_empty(len(population), population.arch.n_outputs)
     # Autograd keeps about three activations per layer, as the evaluation's estimate does.
     chunk = evaluation_chunk(population, inputs.shape[0], budget_bytes // 2)
     for start in range(0, len(population), chunk):

@@ -293,7 +293,7 @@ def prequential_step(
     if t > 0:
         for name, learner in learners.items():
             predicted = learner.predict(pair_inputs)
-            if predict_change and name != "persistence":
+            if baselines.predicts_change(learner, predict_change):
                 predicted = changed(current, predicted)
             state.predictions[name][t - 1] = predicted[0]
             state.running[name] += float((state.predictions[name][t - 1] - pair_targets[0]).square().mean())
