@@ -8,6 +8,7 @@ app's ``seed``, ``device``, ``progress`` and ``logger`` are shared with every ta
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -106,9 +107,15 @@ class RobotConfig:
         for name in ("satisfaction", "hand_controller"):
             if isinstance(getattr(self, name), Mapping):
                 try:
-                    object.__setattr__(self, name, instantiate(getattr(self, name)))
+                    made = instantiate(getattr(self, name))
                 except Exception as error:  # Hydra wraps every failure to import or call the target.
                     raise ValueError(f"RobotConfig.{name}: {error}") from None
+                if isinstance(made, functools.partial):
+                    # Hydra's partial checks its target policy again on every call (0.1 ms,
+                    # a twentieth of a Hermes step, paid on every step and every rollout
+                    # step); the target was checked when it was instantiated.
+                    made = functools.partial(made.func, *made.args, **made.keywords)
+                object.__setattr__(self, name, made)
         if self.env not in gym.registry:
             raise ValueError(f"RobotConfig.env must be a registered gymnasium id, got {self.env!r}")
         if len(self.perception_names) != len(self.perception_indices):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import json
 import re
 import subprocess
@@ -17,6 +18,7 @@ from hydra.errors import ConfigCompositionException
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
 from pbga_torch.core.config import DType
+from pbga_torch.envs import pioneer
 from pbga_torch.mdb.config import Scorer
 from pbga_torch.tasks import mdb
 from pbga_torch.tasks.app import compose_config, task_module
@@ -79,6 +81,18 @@ def test_the_pioneer_reads_its_speeds_back_and_keeps_its_wall_distance():
     body = robot.body(robot.make_env())
     assert body.perception == (0, 1, 2, 3) and body.action_feedback == (20, 21) and body.n_actions == 2
     assert robot.satisfaction.keywords == {"wall_distance": 0.8, "side": "right"}
+
+
+def test_the_robots_functions_are_plain_partials_called_without_hydra():
+    """Hydra's own partial re-checks its target policy on every call (0.1 ms against
+    5 us); the robot's satisfaction and hand controller are called on every step."""
+    robot = mdb.settings(composed("robot=pioneer")).robot
+    made_from = [(robot.satisfaction, pioneer.satisfaction), (robot.hand_controller, pioneer.hand_controller)]
+    for made, function in made_from:
+        assert type(made) is functools.partial and made.func is function
+        assert made.keywords == {"wall_distance": 0.5, "side": "right"}
+    observation = np.linspace(0.0, 1.0, 22)
+    assert robot.satisfaction(observation) == pioneer.satisfaction(observation, 0.5, "right")
 
 
 @pytest.mark.parametrize(
