@@ -11,6 +11,9 @@ env_kwargs:
   reach_radius: 0.2
   terminate_on_collision: true
   obstacles: true
+  # IR readings per period, of which each IR entry keeps the nearest (8 holds what the
+  # swinging legs sweep past; 1 reads once, at the period's end).
+  ir_samples: 1
 perception: pbga_torch.envs.hermes.OBSTACLE_PERCEPTION
 perception_names: [distance, angle, ir_left, ir_front, ir_right]
 action_feedback: null

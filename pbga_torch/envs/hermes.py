@@ -14,11 +14,22 @@ Observation: ``Box(0, 1, (11,), float32)``
 1     angle to the objective, (angle + pi) / (2 pi): 0.5 straight ahead, above
       0.5 to the left
 2-7   IR range / :data:`IR_MAX_RANGE`, legs front-left, middle-left, rear-left,
-      front-right, middle-right, rear-right (1.0: nothing within range)
+      front-right, middle-right, rear-right (1.0: nothing within range): the
+      nearest of ``ir_samples`` readings spread over the interaction period
 8-10  virtual IR sensors left, front, right: the minimum of the front-left and
       middle-left readings, of the two front ones, of the front-right and
       middle-right ones (:data:`VIRTUAL_IR`)
 ====  ==========================================================================
+
+The IR sensors sit on the legs, which swing with the gait, so one reading sees an
+obstacle or misses it by the gait's phase: nearing a box in an evaluation episode, the
+front reading at each period's end went 1.0, 0.21, 1.0, 0.12 before the robot hit it.
+``ir_samples=n`` keeps the nearest range of n readings spread over each period (with
+8, one every 62.5 ms at the 0.5 s period, the legs sweep through most of their swing),
+as a sensor that holds its nearest reading until it is read; the default, 1, reads
+once, at the period's end. With 8, world models evolved on 2 000 random-action pairs
+predict the virtual IR sensors with half the error (docs/mdb.md, "Why the MDB does not
+beat the hand controller").
 
 The arena has three box obstacles (``obstacles=False`` removes them, leaving an open
 arena where the objective is always reached by turning and walking).
@@ -51,7 +62,7 @@ import gymnasium as gym
 import numpy as np
 from numpy.typing import ArrayLike
 
-from pbga_torch.core.checks import Flag, Real
+from pbga_torch.core.checks import Flag, Integer, Real
 from pbga_torch.envs.mujoco_model import RobotEnv, rangefinder_distances, unit_interval, wrap_angle
 
 __all__ = [
@@ -175,6 +186,9 @@ class HermesEnv(RobotEnv):
         terminate_on_collision: end the episode when the robot touches a wall or an
             obstacle.
         obstacles: the three box obstacles are in the arena (False: an open arena).
+        ir_samples: IR readings spread over each interaction period, of which the
+            observation keeps the nearest range per sensor (>= 1; 1: the reading at
+            the period's end).
     """
 
     def __init__(
@@ -186,9 +200,11 @@ class HermesEnv(RobotEnv):
         reach_radius: float = 0.2,
         terminate_on_collision: bool = True,
         obstacles: bool = True,
+        ir_samples: int = 1,
         render_mode: str | None = None,
     ):
         self.obstacles = Flag().check("obstacles", obstacles)
+        self.ir_samples = Integer(low=1).check("ir_samples", ir_samples)
         super().__init__("hermes.xml", period, max_steps, render_mode, without=() if obstacles else OBSTACLES)
         self.distance_noise = Real(0.0, 1.0).check("distance_noise", distance_noise)
         self.angle_noise = Real(0.0, np.pi).check("angle_noise", angle_noise)
@@ -227,10 +243,10 @@ class HermesEnv(RobotEnv):
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
         turn = float(np.clip(np.asarray(action, dtype=np.float64).reshape(-1)[0], -1.0, 1.0))
         times = self._gait_time + self.sim.timestep * np.arange(self.substeps)
-        self.sim.simulate(tripod_gait(turn, times))
+        readings = self.sim.simulate(tripod_gait(turn, times), self.ir_samples)
         self._gait_time += self.sim.timestep * self.substeps
         self._steps += 1
-        obs, info = self._observe()
+        obs, info = self._observe(readings[:, self._ir])
         info["fault"] = self.physics_fault()
         collided = self.terminate_on_collision and info["collision"]
         terminated = info["reached"] or collided or info["fault"] is not None
@@ -243,14 +259,18 @@ class HermesEnv(RobotEnv):
                 return goal
         raise RuntimeError("no objective position far enough from the start")
 
-    def _observe(self) -> tuple[np.ndarray, dict]:
+    def _observe(self, ir_readings: np.ndarray | None = None) -> tuple[np.ndarray, dict]:
+        """The observation and ``info`` now; the IR ranges the nearest of ``ir_readings``
+        ``[samples, 6]`` (raw rangefinder readings), else of the current ones."""
+        if ir_readings is None:
+            ir_readings = self.sim.data.sensordata[None, self._ir]
         x, y, yaw = self.sim.pose()
         goal_x, goal_y = self.objective
         distance = float(np.hypot(goal_x - x, goal_y - y))
         angle = float(wrap_angle(np.arctan2(goal_y - y, goal_x - x) - yaw))
         sensed_distance = distance + self.np_random.normal(0.0, self.distance_noise)
         sensed_angle = wrap_angle(angle + self.np_random.normal(0.0, self.angle_noise))
-        fl, ml, rl, fr, mr, rr = rangefinder_distances(self.sim.data.sensordata[self._ir], IR_MAX_RANGE) / IR_MAX_RANGE
+        fl, ml, rl, fr, mr, rr = rangefinder_distances(ir_readings, IR_MAX_RANGE).min(0) / IR_MAX_RANGE
         obs = np.concatenate(
             [
                 unit_interval([sensed_distance], 0.0, self.max_distance),

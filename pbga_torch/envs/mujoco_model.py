@@ -64,16 +64,28 @@ class RobotModel:
         self.data.qpos[:7] = [x, y, z, np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)]
         mujoco.mj_forward(self.model, self.data)
 
-    def simulate(self, controls: np.ndarray) -> None:
-        """Step once per row of ``controls`` ``[n, nu]``, then :meth:`refresh_sensors`.
+    def simulate(self, controls: np.ndarray, samples: int = 1) -> np.ndarray:
+        """Step once per row of ``controls`` ``[n, nu]`` and read the sensors ``samples``
+        times on the way, evenly spaced, the last after the last step.
 
-        Sensors are off during the steps (their readings would be discarded).
+        Sensors are off during the steps in between (their readings would be discarded).
+
+        Returns:
+            ``[samples, nsensordata]`` the readings, oldest first; the data's
+            ``sensordata`` holds the last.
         """
         ctrl = self.data.ctrl
-        for row in controls:
-            ctrl[:] = row
-            mujoco.mj_step(self.model, self.data)
-        self.refresh_sensors()
+        ends = np.linspace(0, len(controls), samples + 1).round().astype(int)[1:]
+        readings = np.empty((samples, self.model.nsensordata))
+        row = 0
+        for sample, end in enumerate(ends):
+            for control in controls[row:end]:
+                ctrl[:] = control
+                mujoco.mj_step(self.model, self.data)
+            row = end
+            self.refresh_sensors()
+            readings[sample] = self.data.sensordata
+        return readings
 
     def hold(self, control: np.ndarray, steps: int) -> None:
         """Step ``steps`` times with the constant ``control`` ``[nu]``, then :meth:`refresh_sensors`.

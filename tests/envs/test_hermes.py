@@ -95,6 +95,30 @@ def test_virtual_ir_sensors_are_the_nearest_of_their_legs():
     assert facing[9] < 0.6  # the front one sees the box
 
 
+def test_ir_samples_keep_the_nearest_reading_of_the_period():
+    """Walking straight at a box, the front reading at each period's end misses it once
+    as the legs swing (1.0 after 0.83); the nearest of 8 readings over the period falls
+    steadily. The physics is the same either way."""
+    box = HermesEnv().sim.model.geom("obstacle_0")
+    start = {"pose": (box.pos[0] - box.size[0] - 0.6, box.pos[1], 0.0)}
+    walked = {}
+    for samples in (1, 8):
+        env = HermesEnv(ir_samples=samples)
+        observations = [env.reset(seed=0, options=start)[0]]
+        poses = []
+        for _ in range(6):
+            observations.append(env.step(np.array([0.0]))[0])
+            poses.append(env.sim.pose())
+        walked[samples] = np.array(observations), np.array(poses)
+    (once, once_poses), (held, held_poses) = walked[1], walked[8]
+    np.testing.assert_array_equal(once_poses, held_poses)
+    assert np.all(held <= once)  # the last of the 8 readings is the single one
+    front = hermes.VIRTUAL_IR.start + 1
+    assert np.any(np.diff(once[:, front]) > 0)
+    assert np.all(np.diff(held[:, front]) <= 0)
+    assert held[-1, front] < 0.2
+
+
 def test_without_obstacles_the_arena_is_open():
     env = HermesEnv(obstacles=False)
     box = HermesEnv().sim.model.geom("obstacle_0")
@@ -215,6 +239,7 @@ def test_hand_controller_turns_to_the_objective_and_away_from_obstacles():
         ({"angle_noise": 4.0}, "angle_noise"),
         ({"reach_radius": 0.0}, "reach_radius"),
         ({"terminate_on_collision": 1}, "terminate_on_collision"),
+        ({"ir_samples": 0}, "ir_samples"),
         ({"render_mode": "human"}, "render_mode"),
     ],
 )
