@@ -2,7 +2,8 @@
 (:mod:`~pbga_torch.core.config`, range checks in :mod:`~pbga_torch.core.checks`),
 expression and batched evaluation (:mod:`~pbga_torch.core.express`), per-output neutral
 selection (:mod:`~pbga_torch.core.selection`), variation (:mod:`~pbga_torch.core.variation`),
-gradient refinement (:mod:`~pbga_torch.core.refinement`),
+gradient refinement (:mod:`~pbga_torch.core.refinement`), scaling by the memory's
+statistics (:mod:`~pbga_torch.core.scaling`),
 the short-term memory (:mod:`~pbga_torch.core.memory`), the engine
 (:mod:`~pbga_torch.core.engine`) and the world model it assembles
 (:mod:`~pbga_torch.core.world_model`)."""
@@ -13,6 +14,7 @@ from pbga_torch.core.express import Phenotype
 from pbga_torch.core.genome import Architecture, Population, pattern_name
 from pbga_torch.core.memory import MemoryPolicy, ShortTermMemory
 from pbga_torch.core.refinement import Inheritance, Refined
+from pbga_torch.core.scaling import MemoryScaling, ScaledModel, Scaling
 from pbga_torch.core.world_model import ChangeModel, ModuleNetwork, WorldModel, change_targets, changed
 
 __all__ = [
@@ -24,11 +26,14 @@ __all__ = [
     "GenerationStats",
     "Inheritance",
     "MemoryPolicy",
+    "MemoryScaling",
     "ModuleNetwork",
     "PBGAConfig",
     "Phenotype",
     "Population",
     "Refined",
+    "ScaledModel",
+    "Scaling",
     "ShortTermMemory",
     "WorldModel",
     "change_targets",

@@ -10,6 +10,7 @@ import torch
 
 from pbga_torch.core.checks import POSITIVE, PROBABILITY, Flag, Integer, OneOf, Real, check_settings, setting
 from pbga_torch.core.refinement import Inheritance, Refined
+from pbga_torch.core.scaling import Scaling
 
 
 class Selection(enum.StrEnum):
@@ -76,6 +77,12 @@ class PBGAConfig:
         inheritance: :class:`Inheritance`, ``"lamarckian"`` (refined genes are written
             back and inherited) or ``"baldwinian"`` (they give the fitness and the world
             model only).
+        scaling: :class:`~pbga_torch.core.scaling.Scaling`, what a memory's evolution
+            sees: ``"none"`` (the default: the pairs as they are; targets in [0, 1]) or
+            ``"memory"`` (inputs standardized and targets min-max scaled by the memory's
+            statistics at each evaluation, errors in scaled units, and the world model
+            in the user's units; :mod:`pbga_torch.core.scaling`). A fitness function is
+            never scaled.
         eval_budget_bytes: activations of one evaluation chunk stay under this (>= 1);
             the population is evaluated in chunks when it would not fit.
         dtype: :class:`DType` (``"float32"`` or ``"float64"``) of the genes and the evaluation.
@@ -97,6 +104,7 @@ class PBGAConfig:
     refinement_rate: float = setting(0.01, POSITIVE)
     refined: Refined = setting(Refined.elites, OneOf(Refined))
     inheritance: Inheritance = setting(Inheritance.lamarckian, OneOf(Inheritance))
+    scaling: Scaling = setting(Scaling.none, OneOf(Scaling))
     eval_budget_bytes: int = setting(256 * 2**20, Integer(low=1))
     dtype: DType = setting(DType.float32, OneOf(DType))
 

@@ -16,6 +16,7 @@ from pbga_torch.core.express import Phenotype, mask_unexpressed, memory_errors
 from pbga_torch.core.genome import Architecture, Population, pattern_name
 from pbga_torch.core.memory import ShortTermMemory
 from pbga_torch.core.refinement import Inheritance, Refined, refine
+from pbga_torch.core.scaling import MemoryScaling, ScaledModel, Scaling
 from pbga_torch.core.variation import reproduce
 from pbga_torch.core.world_model import WorldModel
 
@@ -106,6 +107,9 @@ class PBGA:
         self.generation = 0
         #: the short-term memory last stepped on; saved with the engine.
         self.memory: ShortTermMemory | None = None
+        #: with ``PBGAConfig.scaling="memory"``, the statistics :attr:`errors` were
+        #: measured with (of the memory last stepped on); else None.
+        self.scaling: MemoryScaling | None = None
 
     def step(self, fitness: Fitness) -> GenerationStats:
         """One generation: breed (after the first step), then evaluate.
@@ -131,7 +135,27 @@ class PBGA:
         self.generation += 1
         if isinstance(fitness, ShortTermMemory):
             self.memory = fitness
+            self.scaling = self.memory_scaling(fitness)
         return self.stats()
+
+    def memory_scaling(self, memory: ShortTermMemory) -> MemoryScaling | None:
+        """The scaling of ``memory``'s pairs with ``PBGAConfig.scaling="memory"``, else None."""
+        if self.config.scaling == Scaling.none:
+            return None
+        genes = self.population.genes
+        return MemoryScaling.of(
+            memory.inputs.to(device=genes.device, dtype=genes.dtype),
+            memory.targets.to(device=genes.device, dtype=genes.dtype),
+        )
+
+    def memory_pairs(self, memory: ShortTermMemory) -> tuple[torch.Tensor, torch.Tensor]:
+        """``memory``'s inputs and targets as the networks see them: on the genes' device
+        and dtype, and scaled (:meth:`memory_scaling`)."""
+        genes = self.population.genes
+        inputs = memory.inputs.to(device=genes.device, dtype=genes.dtype)
+        targets = memory.targets.to(device=genes.device, dtype=genes.dtype)
+        scaling = self.memory_scaling(memory)
+        return (inputs, targets) if scaling is None else (scaling.inputs(inputs), scaling.targets(targets))
 
     def breed(self) -> Population:
         """The next generation from :attr:`population` and :attr:`errors`: elites, then
@@ -175,12 +199,7 @@ class PBGA:
             self._check_memory(fitness)
             # A memory on another device or in another dtype is moved, not refused.
             genes = population.genes
-            errors = memory_errors(
-                population,
-                fitness.inputs.to(device=genes.device, dtype=genes.dtype),
-                fitness.targets.to(device=genes.device, dtype=genes.dtype),
-                self.config.eval_budget_bytes,
-            )
+            errors = memory_errors(population, *self.memory_pairs(fitness), self.config.eval_budget_bytes)
             if torch.isnan(errors).any():
                 individuals = torch.isnan(errors).any(1).nonzero().squeeze(1).tolist()[:10]
                 raise ValueError(
@@ -223,8 +242,7 @@ class PBGA:
         genes = population.genes
         refined_genes, refined_errors = refine(
             population[rows],
-            memory.inputs.to(device=genes.device, dtype=genes.dtype),
-            memory.targets.to(device=genes.device, dtype=genes.dtype),
+            *self.memory_pairs(memory),
             self.config.refinement_steps,
             self.config.refinement_rate,
             self.config.eval_budget_bytes,
@@ -268,11 +286,13 @@ class PBGA:
             ),
         )
 
-    def world_model(self) -> WorldModel:
-        """The assembled multi-module model of the current population."""
+    def world_model(self) -> WorldModel | ScaledModel:
+        """The assembled multi-module model of the current population; with
+        ``PBGAConfig.scaling="memory"``, a :class:`ScaledModel` in the memory's units."""
         if self.errors is None:
             raise RuntimeError("world_model() needs errors: call step() first")
-        return WorldModel.assemble(self.learned, self.errors)
+        model = WorldModel.assemble(self.learned, self.errors)
+        return model if self.scaling is None else ScaledModel(model, self.scaling)
 
     def state_dict(self) -> dict[str, Any]:
         """Everything needed to resume exactly: population, errors, generation, the
@@ -292,6 +312,7 @@ class PBGA:
             "generator": self.generator.get_state(),
             "memory": None if self.memory is None else self.memory.state_dict(),
             "learned_genes": learned,
+            "scaling": None if self.scaling is None else self.scaling.state_dict(),
         }
 
     def load_state_dict(self, state: dict[str, Any], strict: bool = True) -> None:
@@ -351,5 +372,9 @@ class PBGA:
             population if learned is None else population.with_genes(learned.to(self.device, self.config.torch_dtype))
         )
         self.errors = None if state["errors"] is None else state["errors"].to(self.device)
+        scaling = state.get("scaling")
+        self.scaling = (
+            None if scaling is None else MemoryScaling.from_state_dict(scaling, self.device, self.config.torch_dtype)
+        )
         self.generation = int(state["generation"])
         self.generator.set_state(state["generator"])
