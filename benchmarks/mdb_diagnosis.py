@@ -31,6 +31,8 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import logging
+import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -45,6 +47,7 @@ from pbga_torch.mdb.body import action_to_unit
 from pbga_torch.mdb.brain import Strategy
 from pbga_torch.tasks import mdb as task
 from pbga_torch.tasks.app import compose_config
+from pbga_torch.tracking.progress import Progress
 
 RESULTS = Path(__file__).parent / "results" / "mdb_diagnosis"
 #: A perception-only policy: ``perceptions [B, n_p] -> unit actions [B, n_a]``.
@@ -178,17 +181,22 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--out", type=Path, default=RESULTS, help="folder of the JSON result")
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
     began = time.perf_counter()
     diagnosis = Diagnosis(args.overrides)
     brain = diagnosis.brain()
     robot = Robot(diagnosis.env, diagnosis.body, diagnosis.seed)
-    while brain.iterations < brain.config.iterations:
-        brain.iterate(robot)
+    run = diagnosis.settings.run
+    with Progress(brain.config.iterations, "training the MDB", run.progress, run.progress_every) as progress:
+        while brain.iterations < brain.config.iterations:
+            progress.update(f"satisfaction {brain.iterate(robot).satisfaction:.2f}")
     brain.config = dataclasses.replace(brain.config, start_perceptions=args.starts)
     result = {"overrides": args.overrides, "after the run": {}, "more experience": {}}
     result["after the run"]["world model errors"] = brain.world_models.errors.min(0).values.tolist()
+    phase("1-2 after the run: ranking, then the search")
     result["after the run"]["ranking"] = diagnosis.ranking(brain)
     result["after the run"]["search"] = diagnosis.search(brain, args.generations)
+    phase(f"3 more experience: {args.pairs} random pairs, {args.pbga_generations} world-model generations")
     wide, reference = more_experience(diagnosis, args.pairs, args.pbga_generations, args.starts)
     result["more experience"]["world model errors"] = wide.world_models.errors.min(0).values.tolist()
     result["more experience"]["reference MLP error"] = reference
@@ -200,6 +208,11 @@ def main(argv: list[str] | None = None) -> None:
     others = [o.replace("=", "-") for o in args.overrides if not o.startswith(("robot=", "seed="))]
     name = "_".join([diagnosis.settings.robot.name, f"seed{diagnosis.seed}", *others])
     (args.out / f"{name}.json").write_text(json.dumps(result, indent=1) + "\n")
+
+
+def phase(text: str) -> None:
+    """Say on stderr which part of the diagnosis runs now."""
+    print(f"[mdb_diagnosis] {text}", file=sys.stderr, flush=True)
 
 
 def report(result: dict) -> None:
