@@ -12,7 +12,8 @@ way), then, each on the same 50 evaluation episodes as the run's (``mdb/evaluati
    were what held the MDB back, the predicted satisfaction of the best strategy would rise
    and the achieved one with it.
 2. **Ranking.** The predicted satisfaction (mean over ``mdb.horizon`` steps, rolled
-   through the world model from every perception in the memory) of the MDB's strategy,
+   through the world model from every perception in the memory and scored as the
+   strategies are, ``mdb.scorer``) of the MDB's strategy,
    of ``straight`` and of the hand controller, beside the satisfaction each achieves. The
    hand controller is rolled only when it reads nothing but the perception (Pioneer's
    reads its 4 virtual sensors; Hermes's reads the raw IR legs, which the world model
@@ -56,16 +57,12 @@ UnitPolicy = Callable[[torch.Tensor], torch.Tensor]
 
 def predicted_satisfaction(brain: MDB, policy: UnitPolicy) -> float:
     """Mean satisfaction ``policy`` is predicted to reach over ``mdb.horizon`` steps of the
-    brain's world model, from every perception in its memory."""
-    model, body = brain.world_model(), brain.body
-    perception = brain.memory.inputs[:, : body.n_perceptions]
-    total = 0.0
+    brain's world model, from every perception in its memory, scored as the brain scores
+    its strategies (:meth:`MDB.rollout_satisfaction`)."""
+    starts = brain.memory.inputs[:, : brain.body.n_perceptions]
     with torch.no_grad():
-        for _ in range(brain.config.horizon):
-            action = policy(perception)
-            perception = model(torch.cat([perception, action], 1))
-            total += float(body.predicted_satisfaction(perception, action, brain.obs_dim).mean())
-    return total / brain.config.horizon
+        total = brain.rollout_satisfaction(policy, starts, brain.world_model(), brain.internal_models.world_model())
+    return float(total.mean()) / brain.config.horizon
 
 
 def perception_policy(settings: task.MDBSettings, brain: MDB) -> UnitPolicy | None:

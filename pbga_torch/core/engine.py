@@ -140,22 +140,24 @@ class PBGA:
 
     def memory_scaling(self, memory: ShortTermMemory) -> MemoryScaling | None:
         """The scaling of ``memory``'s pairs with ``PBGAConfig.scaling="memory"``, else None."""
-        if self.config.scaling == Scaling.none:
-            return None
-        genes = self.population.genes
-        return MemoryScaling.of(
-            memory.inputs.to(device=genes.device, dtype=genes.dtype),
-            memory.targets.to(device=genes.device, dtype=genes.dtype),
-        )
+        return None if self.config.scaling == Scaling.none else MemoryScaling.of(*self._moved(memory))
 
     def memory_pairs(self, memory: ShortTermMemory) -> tuple[torch.Tensor, torch.Tensor]:
         """``memory``'s inputs and targets as the networks see them: on the genes' device
         and dtype, and scaled (:meth:`memory_scaling`)."""
+        inputs, targets = self._moved(memory)
+        if self.config.scaling == Scaling.none:
+            return inputs, targets
+        scaling = MemoryScaling.of(inputs, targets)
+        return scaling.inputs(inputs), scaling.targets(targets)
+
+    def _moved(self, memory: ShortTermMemory) -> tuple[torch.Tensor, torch.Tensor]:
+        """``memory``'s inputs and targets on the genes' device and in their dtype."""
         genes = self.population.genes
-        inputs = memory.inputs.to(device=genes.device, dtype=genes.dtype)
-        targets = memory.targets.to(device=genes.device, dtype=genes.dtype)
-        scaling = self.memory_scaling(memory)
-        return (inputs, targets) if scaling is None else (scaling.inputs(inputs), scaling.targets(targets))
+        return (
+            memory.inputs.to(device=genes.device, dtype=genes.dtype),
+            memory.targets.to(device=genes.device, dtype=genes.dtype),
+        )
 
     def breed(self) -> Population:
         """The next generation from :attr:`population` and :attr:`errors`: elites, then

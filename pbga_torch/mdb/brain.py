@@ -23,6 +23,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -290,25 +291,41 @@ class MDB:
         )
         starts = remembered[picks]  # [B, n_p]
 
-        def score(perception: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-            if self.config.scorer == "internal_model":
-                return internal_model(torch.cat([perception, action], 1))[:, 0]
-            return self.body.predicted_satisfaction(perception, action, self.obs_dim)
-
         def fitness(phenotype: Phenotype, output_patterns: torch.Tensor) -> torch.Tensor:
             population, batch = len(phenotype), starts.shape[0]
-            perception = starts.expand(population, batch, -1)
-            total = torch.zeros(population * batch, dtype=starts.dtype, device=self.device)
-            for _ in range(self.config.horizon):
-                action = unit_actions(phenotype(perception), output_patterns).reshape(population * batch, -1)
-                flat = perception.reshape(population * batch, -1)
-                predicted = world_model(torch.cat([flat, action], 1))  # [P * B, n_p]
-                total += score(predicted, action)
-                perception = predicted.reshape(population, batch, -1)
+
+            def policy(perception: torch.Tensor) -> torch.Tensor:  # [P * B, n_p] -> [P * B, n_a]
+                actions = unit_actions(phenotype(perception.reshape(population, batch, -1)), output_patterns)
+                return actions.reshape(population * batch, -1)
+
+            total = self.rollout_satisfaction(policy, starts.repeat(population, 1), world_model, internal_model)
             mean = total.reshape(population, batch).mean(1) / self.config.horizon
             return (1.0 - mean)[:, None].expand(population, self.body.n_actions)
 
         return fitness
+
+    def rollout_satisfaction(
+        self,
+        policy: Callable[[torch.Tensor], torch.Tensor],
+        starts: torch.Tensor,
+        world_model: WorldModel | ChangeModel,
+        internal_model: WorldModel,
+    ) -> torch.Tensor:
+        """The satisfaction ``policy`` (perceptions ``[N, n_p]`` -> unit actions
+        ``[N, n_a]``) is predicted to earn from each of ``starts`` ``[N, n_p]``, summed over
+        ``horizon`` steps of ``world_model``, each step scored as ``mdb.scorer`` says (the
+        satisfaction function, or ``internal_model``); ``[N]``."""
+        perception = starts
+        total = torch.zeros(len(starts), dtype=starts.dtype, device=self.device)
+        for _ in range(self.config.horizon):
+            action = policy(perception)
+            predicted = world_model(torch.cat([perception, action], 1))  # [N, n_p]
+            if self.config.scorer == "internal_model":
+                total += internal_model(torch.cat([predicted, action], 1))[:, 0]
+            else:
+                total += self.body.predicted_satisfaction(predicted, action, self.obs_dim)
+            perception = predicted
+        return total
 
     def iterate(self, robot: Robot) -> Iteration:
         """One iteration: act ``steps_per_iteration`` times, remember, evolve."""
