@@ -14,7 +14,9 @@ capsules touch only walls and obstacles; robot geoms never touch each other.
 -->
 <mujoco model="hermes">
   <compiler angle="radian"/>
-  <option timestep="0.004" integrator="implicitfast"/>
+  <!-- 10 ms steps: the gait walks and turns as at 4 ms (0.339 against 0.338 m straight
+       and 62.7 against 63.0 degrees at half turn in 2 s) at under half the cost. -->
+  <option timestep="0.01" integrator="implicitfast"/>
 
   <default>
     <geom contype="1" conaffinity="1" friction="1 0.005 0.0001"/>

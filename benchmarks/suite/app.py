@@ -58,6 +58,9 @@ class SuiteConfig:
         tensorboard: write TensorBoard scalars into the job's folder.
         tasks: names of task files to run one after the other in this job (the Optuna
             sweep's objective), or null for the ``task`` group's one.
+        seeds: learner seeds to run one after the other on every task of the job (the
+            Optuna sweep's training seeds, whose errors :func:`objective` averages per
+            task), or null for ``seed`` alone.
     """
 
     seed: int = setting(0, Integer(low=0))
@@ -68,11 +71,19 @@ class SuiteConfig:
     threads: int = setting(1, Integer(low=1))
     tensorboard: bool = setting(True, Flag())
     tasks: tuple[str, ...] | None = setting(None, Maybe(Each(Text())))
+    seeds: tuple[int, ...] | None = setting(None, Maybe(Each(Integer(low=0))))
 
     def __post_init__(self) -> None:
         check_settings(self)
         if list(self.budgets) != sorted(set(self.budgets)):
             raise ValueError(f"SuiteConfig.budgets must increase, got {list(self.budgets)}")
+        if self.seeds is not None and (not self.seeds or len(set(self.seeds)) != len(self.seeds)):
+            raise ValueError(f"SuiteConfig.seeds must be distinct seeds, at least one, got {list(self.seeds)}")
+
+    @property
+    def learner_seeds(self) -> tuple[int, ...]:
+        """The seeds every task of the job is run with."""
+        return (self.seed,) if self.seeds is None else self.seeds
 
 
 @dataclass(frozen=True)
@@ -114,13 +125,14 @@ def run(settings: JobSettings, out: Path) -> dict[str, Any]:
     logger = TensorBoardLogger(out / "tensorboard") if suite.tensorboard else None
     runs = []
     for task_settings in settings.tasks:
-        runs.append(run_task(task_settings, settings, logger))
-        print(headline(runs[-1]), flush=True)
+        for seed in suite.learner_seeds:
+            runs.append(run_task(task_settings, settings, seed, logger))
+            print(headline(runs[-1]), flush=True)
     result = {
         "suite": dataclasses.asdict(suite),
         "learner": settings.learner.name,
         "learner_settings": dataclasses.asdict(settings.learner),
-        "seed": suite.seed,
+        "seed": suite.seed if suite.seeds is None else list(suite.seeds),
         "runs": runs,
         "objective": objective(runs),
         "machine": machine(),
@@ -132,35 +144,39 @@ def run(settings: JobSettings, out: Path) -> dict[str, Any]:
     return result
 
 
-def run_task(task_settings: tasks.TaskSettings, settings: JobSettings, logger: TensorBoardLogger | None) -> dict:
-    """One task's run: its settings, and the curve and errors of :mod:`measure` (or why
-    the learner was skipped)."""
+def run_task(
+    task_settings: tasks.TaskSettings, settings: JobSettings, seed: int, logger: TensorBoardLogger | None
+) -> dict:
+    """One task's run with the learner seeded by ``seed``: its settings, and the curve and
+    errors of :mod:`measure` (or why the learner was skipped)."""
     suite, name = settings.suite, task_settings.name
     task = tasks.build(task_settings)
     record = {
         "task": name,
         "kind": "memory" if isinstance(task, tasks.Memory) else "stream",
         "learner": settings.learner.name,
-        "seed": suite.seed,
+        "seed": seed,
         "arch": str(task.arch),
         "output_names": list(task.output_names),
         "task_settings": dataclasses.asdict(task_settings),
     }
     try:
-        peer = make_peer(settings.learner, task, suite.seed, suite.population)
+        peer = make_peer(settings.learner, task, seed, suite.population)
     except NotApplicable as error:
         return {**record, "skipped": str(error)}
+
+    tag = name if suite.seeds is None else f"{name}/seed{seed}"
 
     def listen(point: dict[str, Any]) -> None:
         if logger is None:
             return
         if isinstance(task, tasks.Memory):
             step = round(1000 * point["seconds"])  # learning milliseconds
-            logger.scalar(f"{name}/mean_error", point["mean"], step)
-            logger.scalar(f"{name}/worst_error", point["worst"], step)
+            logger.scalar(f"{tag}/mean_error", point["mean"], step)
+            logger.scalar(f"{tag}/worst_error", point["worst"], step)
         else:
-            logger.scalar(f"{name}/prequential_mean_error", point["mean"], point["pairs"])
-            logger.scalar(f"{name}/window_mean_error", point["window_mean"], point["pairs"])
+            logger.scalar(f"{tag}/prequential_mean_error", point["mean"], point["pairs"])
+            logger.scalar(f"{tag}/window_mean_error", point["window_mean"], point["pairs"])
 
     if isinstance(task, tasks.Memory):
         times = measure.sample_times(suite.budgets, suite.first_sample, suite.samples_per_decade)
@@ -174,11 +190,16 @@ def run_task(task_settings: tasks.TaskSettings, settings: JobSettings, logger: T
 
 def objective(runs: list[dict[str, Any]]) -> float:
     """The job's error: the geometric mean over its tasks of the mean error (MSE / variance)
-    at the largest budget, or over a whole stream; NaN when every task was skipped."""
-    finals = [r["final"]["mean"] for r in runs if "skipped" not in r]
-    if not finals:
+    at the largest budget, or over a whole stream, averaged over the seeds of each task;
+    NaN when every task was skipped."""
+    by_task: dict[str, list[float]] = {}
+    for r in runs:
+        if "skipped" not in r:
+            by_task.setdefault(r["task"], []).append(r["final"]["mean"])
+    if not by_task:
         return math.nan
-    return math.exp(sum(math.log(max(value, 1e-12)) for value in finals) / len(finals))
+    means = [sum(values) / len(values) for values in by_task.values()]
+    return math.exp(sum(math.log(max(value, 1e-12)) for value in means) / len(means))
 
 
 def headline(run: dict[str, Any]) -> str:

@@ -1,7 +1,8 @@
 """Hermes II hexapod: walk to an objective (beacon) by steering a tripod gait.
 
 A central pattern generator (:func:`tripod_gait`) sets the 12 position
-actuators every 2 ms physics step; the agent only chooses how much to turn.
+actuators every physics step (10 ms, `timestep` to change it); the agent only
+chooses how much to turn.
 
 Action: ``Box(-1, 1, (1,))``, the amount of turn held for one interaction period
 (``period`` s): 0 walks straight, +1 turns in place to the left
@@ -178,7 +179,7 @@ class HermesEnv(RobotEnv):
     """Hermes II hexapod in a walled arena with three box obstacles and a beacon.
 
     Args:
-        period, max_steps, render_mode: as for :class:`RobotEnv`.
+        period, max_steps, timestep, render_mode: as for :class:`RobotEnv`.
         distance_noise: standard deviation (m) of the distance reading, in [0, 1].
         angle_noise: standard deviation (rad) of the angle reading, in [0, pi].
         reach_radius: distance (m) from the torso centre to the beacon that counts
@@ -201,11 +202,14 @@ class HermesEnv(RobotEnv):
         terminate_on_collision: bool = True,
         obstacles: bool = True,
         ir_samples: int = 1,
+        timestep: float | None = None,
         render_mode: str | None = None,
     ):
         self.obstacles = Flag().check("obstacles", obstacles)
         self.ir_samples = Integer(low=1).check("ir_samples", ir_samples)
-        super().__init__("hermes.xml", period, max_steps, render_mode, without=() if obstacles else OBSTACLES)
+        super().__init__(
+            "hermes.xml", period, max_steps, render_mode, without=() if obstacles else OBSTACLES, timestep=timestep
+        )
         self.distance_noise = Real(0.0, 1.0).check("distance_noise", distance_noise)
         self.angle_noise = Real(0.0, np.pi).check("angle_noise", angle_noise)
         self.reach_radius = Real(0.0, 1.0, low_open=True).check("reach_radius", reach_radius)

@@ -31,9 +31,10 @@ EXPLODING_SPEED = 1e3
 
 class RobotModel:
     """A MuJoCo model and its data, with the arena geometry extracted; the geoms named in
-    ``without`` are removed from the model first."""
+    ``without`` are removed from the model first, and ``timestep`` (s) replaces the model
+    file's physics timestep when given."""
 
-    def __init__(self, filename: str, without: Sequence[str] = ()):
+    def __init__(self, filename: str, without: Sequence[str] = (), timestep: float | None = None):
         xml = files("pbga_torch.robots").joinpath(filename).read_text(encoding="utf-8")
         if without:
             spec = mujoco.MjSpec.from_string(xml)
@@ -42,6 +43,8 @@ class RobotModel:
             self.model = spec.compile()
         else:
             self.model = mujoco.MjModel.from_xml_string(xml)
+        if timestep is not None:
+            self.model.opt.timestep = timestep
         self.data = mujoco.MjData(self.model)
         self.model.opt.disableflags |= _SENSORS_OFF
         world = self.model.geom_bodyid == 0
@@ -156,19 +159,29 @@ class RobotEnv(gym.Env):
         max_steps: steps before truncation, in [1, 10**7].
         render_mode: only None (the environments do not render).
         without: geoms of the model file to leave out (an arena's optional obstacles).
+        timestep: the physics timestep (s), in [0.0001, 0.05] and at most ``period``;
+            None keeps the model file's.
     """
 
     metadata: ClassVar[dict[str, list[str]]] = {"render_modes": []}
 
     def __init__(
-        self, model_file: str, period: float, max_steps: int, render_mode: str | None, without: Sequence[str] = ()
+        self,
+        model_file: str,
+        period: float,
+        max_steps: int,
+        render_mode: str | None,
+        without: Sequence[str] = (),
+        timestep: float | None = None,
     ) -> None:
         self.period = Real(0.01, 10.0).check("period", period)
         self.max_steps = Integer(1, 10**7).check("max_steps", max_steps)
+        if timestep is not None:
+            Real(1e-4, min(0.05, self.period)).check("timestep", timestep)
         if render_mode is not None:
             raise ValueError(f"render_mode must be None (no rendering), got {render_mode!r}")
         self.render_mode = None
-        self.sim = RobotModel(model_file, without)
+        self.sim = RobotModel(model_file, without, timestep)
         self.substeps = max(1, round(self.period / self.sim.timestep))
         self._steps = 0
         self._warnings = 0  # MuJoCo divergence warnings seen (see physics_fault)

@@ -143,7 +143,7 @@ class PioneerEnv(RobotEnv):
     """Pioneer 2 with a 16-sonar ring in an L-shaped room (one inner corner).
 
     Args:
-        period, max_steps, render_mode: as for :class:`RobotEnv`.
+        period, max_steps, timestep, render_mode: as for :class:`RobotEnv`.
         wall_distance: side distance (m) to keep from the wall, in (0, 1.5].
         follow_side: "right" or "left", the side that keeps the wall.
         terminate_on_collision: end the episode when the robot touches a wall.
@@ -156,9 +156,10 @@ class PioneerEnv(RobotEnv):
         wall_distance: float = 0.5,
         follow_side: str = "right",
         terminate_on_collision: bool = True,
+        timestep: float | None = None,
         render_mode: str | None = None,
     ):
-        super().__init__("pioneer.xml", period, max_steps, render_mode)
+        super().__init__("pioneer.xml", period, max_steps, render_mode, timestep=timestep)
         self.wall_distance = Real(0.0, SONAR_MAX_RANGE / 2, low_open=True).check("wall_distance", wall_distance)
         self.follow_side = SIDES.check("follow_side", follow_side)
         self.terminate_on_collision = Flag().check("terminate_on_collision", terminate_on_collision)

@@ -17,7 +17,7 @@ import pytest
 import torch
 from hydra import compose, initialize_config_module
 
-from benchmarks.suite import app, measure, peers, report, tasks
+from benchmarks.suite import app, measure, peers, report, tasks, tune_report
 from pbga_torch.core.config import PBGAConfig
 from pbga_torch.tasks.settings import ConfigError
 
@@ -274,6 +274,72 @@ def test_a_job_over_a_list_of_tasks_returns_their_geometric_mean(tmp_path):
     finals = [r["final"]["mean"] for r in result["runs"]]
     assert [r["task"] for r in result["runs"]] == ["shared_4x4", "same_inputs_2x2"]
     assert result["objective"] == pytest.approx(math.sqrt(finals[0] * finals[1]))
+
+
+def test_a_job_over_seeds_averages_each_task_over_them_before_the_geometric_mean(tmp_path):
+    listed = ("tasks=[shared_4x4,same_inputs_2x2]", "seeds=[0,3]", "tensorboard=false")
+    result = job(tmp_path, "shared_4x4", "pbga", 0, listed)
+    runs = {(r["task"], r["seed"]): r["final"]["mean"] for r in result["runs"]}
+    assert sorted(runs) == [("same_inputs_2x2", 0), ("same_inputs_2x2", 3), ("shared_4x4", 0), ("shared_4x4", 3)]
+    assert runs[("shared_4x4", 0)] != runs[("shared_4x4", 3)]  # the seeds reached the learner
+    means = [(runs[(t, 0)] + runs[(t, 3)]) / 2 for t in ("shared_4x4", "same_inputs_2x2")]
+    assert result["seed"] == [0, 3] and result["objective"] == pytest.approx(math.sqrt(means[0] * means[1]))
+    with (
+        initialize_config_module(version_base="1.3", config_module="benchmarks.suite.conf"),
+        pytest.raises(ConfigError, match=r"seeds must be distinct"),
+    ):
+        app.job_settings(compose("suite", ["seeds=[1,1]"]))
+
+
+def fake_result(path: Path, errors: dict[tuple[str, int], float], config: dict | None = None) -> None:
+    """A ``result.json`` of a job with these ``{(task, seed): final mean error}``."""
+    runs = [{"task": t, "seed": s, "final": {"mean": e}} for (t, s), e in errors.items()]
+    path.mkdir(parents=True)
+    settings = {"name": "pbga", "config": {"population": 200, **(config or {})}}
+    (path / "result.json").write_text(json.dumps({"runs": runs, "learner_settings": settings}))
+
+
+def test_the_tune_report_chooses_without_each_task_and_checks_held_out_seeds(tmp_path):
+    # trial 0 is best over the three tasks, but only thanks to task c, where trial 1 is
+    # poor: left out, c goes to trial 1; the defaults sit at 1 on every task.
+    tasks_, seeds = ("a", "b", "c"), (0, 1)
+    table = {0: {"a": 0.5, "b": 0.5, "c": 0.01}, 1: {"a": 0.4, "b": 0.4, "c": 2.0}}
+    for trial, errors in table.items():
+        fake_result(
+            tmp_path / "sweep" / f"trial_{trial}", {(t, s): errors[t] for t in tasks_ for s in seeds}, {"x": trial}
+        )
+    fake_result(tmp_path / "defaults" / "train", {(t, s): 1.0 for t in tasks_ for s in seeds})
+    fake_result(tmp_path / "defaults" / "held", {(t, s): 1.0 for t in tasks_ for s in (5, 6)})
+    fake_result(
+        tmp_path / "held",
+        {("a", 5): 0.2, ("a", 6): 0.6, ("b", 5): 0.5, ("b", 6): 0.5, ("c", 5): 0.1, ("c", 6): 0.1},
+        {"x": 0},
+    )
+    out = tmp_path / "report"
+    tune_report.main(
+        [
+            str(tmp_path / "sweep"),
+            "--defaults",
+            str(tmp_path / "defaults"),
+            "--held-out",
+            str(tmp_path / "held"),
+            "--out",
+            str(out),
+        ]
+    )
+    result = json.loads((out / "tune.json").read_text())
+    assert result["best_trial"] == 0 and [t["trial"] for t in result["trials"]] == [0, 1]
+    chosen = {row["task"]: (row["chosen_trial"], row["ratio"]) for row in result["left_out"]}
+    assert chosen == {"a": (0, 0.5), "b": (0, 0.5), "c": (1, 2.0)}
+    assert result["held_out"]["seeds"] == [5, 6]
+    assert {r["task"]: r["ratio"] for r in result["held_out"]["rows"]} == pytest.approx({"a": 0.4, "b": 0.5, "c": 0.1})
+    assert "| c | 1 | 2 | 1 | 2.000 |" in (out / "tune.md").read_text()
+    with pytest.raises(ValueError, match=r"held-out jobs ran the training seeds \[0, 1\]"):
+        tune_report.analyse(
+            tune_report.load([tmp_path / "sweep"]),
+            tune_report.load([tmp_path / "defaults"]),
+            tune_report.load([tmp_path / "sweep" / "trial_0"]),
+        )
 
 
 def test_every_task_and_learner_config_composes_and_checks():

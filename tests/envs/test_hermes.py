@@ -35,6 +35,23 @@ def test_walks_forward_and_stays_upright():
     assert abs(y1 - y0) < 0.1
 
 
+def test_the_gait_walks_and_turns_alike_at_the_10_ms_step_and_at_a_finer_one():
+    moves = {}
+    for timestep in (None, 0.004):
+        env = HermesEnv(timestep=timestep)
+        moves[timestep] = []
+        for turn in (0.0, 0.5):
+            env.reset(seed=0, options={"pose": OPEN_POSE, "objective": (1.0, -1.0)})
+            x0, y0, _ = env.sim.pose()
+            yaw = yaw_change(env, turn, 4)
+            x, y, _ = env.sim.pose()
+            moves[timestep].append((np.hypot(x - x0, y - y0), yaw))
+    assert HermesEnv().sim.timestep == 0.01 and HermesEnv(timestep=0.004).substeps == 125
+    # 2 s of walking straight: about 0.34 m; at half turn about 63 degrees
+    assert moves[None][0][0] > 0.3 and np.degrees(moves[None][1][1]) > 50
+    np.testing.assert_allclose(moves[None], moves[0.004], rtol=0.05, atol=np.radians(3))
+
+
 def test_turn_sign():
     env = HermesEnv()
     env.reset(seed=0, options={"pose": OPEN_POSE})
@@ -240,6 +257,8 @@ def test_hand_controller_turns_to_the_objective_and_away_from_obstacles():
         ({"reach_radius": 0.0}, "reach_radius"),
         ({"terminate_on_collision": 1}, "terminate_on_collision"),
         ({"ir_samples": 0}, "ir_samples"),
+        ({"timestep": 0.0}, "timestep"),
+        ({"timestep": 0.6}, "timestep"),  # longer than the period
         ({"render_mode": "human"}, "render_mode"),
     ],
 )

@@ -22,6 +22,9 @@ tensorboard: true
 # A list of task names run one after the other in this job (conf/tune_pbga.yaml's
 # objective); null: the task group's one.
 tasks: null
+# A list of learner seeds run one after the other on every task of this job (the Optuna
+# sweep's training seeds, averaged per task by the objective); null: `seed` alone.
+seeds: null
 
 hydra:
   job:

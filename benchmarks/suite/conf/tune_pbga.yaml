@@ -2,10 +2,13 @@
 #
 #   python -m benchmarks.suite --config-name tune_pbga -m
 #
-# Each trial is one job: pbga on every task of `tasks`, one after the other, for
-# `budgets`; it returns the geometric mean over the tasks of the mean error at the largest
-# budget, which the sweeper minimises. 9 tasks x 5 s: about 50 s a trial on one core.
-# Change the scale on the command line (hydra.sweeper.n_trials=100 'budgets=[20.0]' seed=1).
+# Each trial is one job: pbga on every task of `tasks` with every seed of `seeds` (the
+# training seeds), one after the other, for `budgets`; it returns the geometric mean over
+# the tasks of the seeds' mean error at the largest budget, which the sweeper minimises.
+# 9 tasks x 2 seeds x 5 s: about 100 s a trial on one core. Change the scale on the
+# command line (hydra.sweeper.n_trials=100 'budgets=[20.0]' 'seeds=[0,1,2]').
+# `python -m benchmarks.suite.tune_report` checks the best trial on held-out seeds and
+# with each task left out of the choice in turn.
 defaults:
   - suite
   - override task: null
@@ -14,6 +17,7 @@ defaults:
   - _self_
 
 budgets: [5.0]
+seeds: [0, 1]
 tensorboard: false
 tasks:
   - disjoint_6x3
@@ -53,3 +57,4 @@ hydra:
       learner.config.crossover_rate: interval(0.0, 1.0)
       learner.config.promoter_mutation_rate: tag(log, interval(0.001, 0.1))
       learner.config.tournament_size: range(1, 8)
+      learner.config.mutation_adaptation: interval(0.0, 0.5)

@@ -9,3 +9,4 @@ config:
   crossover_rate: null
   promoter_mutation_rate: null
   tournament_size: null
+  mutation_adaptation: null
