@@ -26,8 +26,9 @@ import torch
 from benchmarks.suite.peers import Peer
 from benchmarks.suite.tasks import Memory, Stream
 from pbga_torch.baselines import predicts_change
+from pbga_torch.core.calibration import ChangeCalibration, prequential_prediction
 from pbga_torch.core.memory import ShortTermMemory
-from pbga_torch.core.world_model import change_targets, changed
+from pbga_torch.core.world_model import change_targets
 
 #: ``sample(curve point) -> None``: called with every point as it is recorded.
 Listener = Callable[[dict[str, Any]], None]
@@ -110,7 +111,8 @@ def run_memory(task: Memory, peer: Peer, budgets: Sequence[float], times: Sequen
 
 def run_stream(task: Stream, peer: Peer, listen: Listener) -> dict:
     """Stream the task's pairs: predict each (from the second on), store it, learn. With
-    ``task.predict_change`` every learner but persistence learns and predicts the change.
+    ``task.predict_change`` every learner but persistence learns and predicts the change,
+    calibrated with ``task.calibration_decay``.
 
     Returns:
         ``curve``: a point every ``task.curve_every`` pairs and at the last (``pairs``
@@ -125,11 +127,15 @@ def run_stream(task: Stream, peer: Peer, listen: Listener) -> dict:
     squared = torch.zeros(len(inputs) - 1, task.arch.n_outputs)  # row t - 1: pair t's
     clock, curve, last = Clock(), [], 0
     change = predicts_change(peer.learner, task.predict_change)
+    calibrated = change and task.calibration_decay is not None
+    calibration = ChangeCalibration.start(task.arch.n_outputs, task.calibration_decay) if calibrated else None
     for t in range(len(inputs)):
         current = inputs[t : t + 1, : task.arch.n_outputs]
         if t > 0:
             predicted = peer.learner.predict(inputs[t : t + 1])
-            squared[t - 1] = ((changed(current, predicted) if change else predicted)[0] - targets[t]).square()
+            if change:
+                predicted = prequential_prediction(current, predicted, targets[t : t + 1], calibration)
+            squared[t - 1] = (predicted[0] - targets[t]).square()
         memory.add(inputs[t : t + 1], change_targets(current, targets[t : t + 1]) if change else targets[t : t + 1])
         clock.time(lambda: peer.learner.learn(memory))
         if t > 0 and (t % task.curve_every == 0 or t == len(inputs) - 1):

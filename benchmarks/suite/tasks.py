@@ -165,6 +165,8 @@ STREAM_FIELDS = (
     "hidden",
     "generations_per_pair",
     "predict_change",
+    "calibrate_change",
+    "calibration_decay",
 )
 
 
@@ -177,7 +179,8 @@ class StreamTask:
         replay: how the log is read and learnt, as in the replay task: the log, ``stride``,
             ``start``, ``pairs``, the short-term memory and ``hidden``, the budget,
             ``generations_per_pair`` (the other learners get the same compute per pair),
-            and ``predict_change`` (true by default, as in the replay task).
+            ``predict_change`` and ``calibrate_change`` with ``calibration_decay`` (as in
+            the replay task, both true by default).
         switch_at: from this pair on (>= 1) the sensors are rewired; None: never.
         switch_permutation: the rewiring, a permutation of the sensors: after the switch,
             sensor i reads what sensor ``switch_permutation[i]`` read, in the inputs and
@@ -234,6 +237,9 @@ class Stream:
         generations_per_pair: the compute budget per pair.
         predict_change: the learners but persistence learn the change of the readings and
             predict readings from it (:attr:`~pbga_torch.tasks.replay.ReplayConfig.predict_change`).
+        calibration_decay: with ``predict_change``, each learner's changes are calibrated
+            by a :class:`~pbga_torch.core.calibration.ChangeCalibration` of this decay
+            (:attr:`~pbga_torch.tasks.replay.ReplayConfig.calibrate_change`); None: not.
         switch_at: the first rewired pair, or None.
         output_names: one per output.
         curve_every: pairs between two recorded points of the curve.
@@ -248,6 +254,7 @@ class Stream:
     memory_policy: MemoryPolicy
     generations_per_pair: int
     predict_change: bool
+    calibration_decay: float | None
     switch_at: int | None
     output_names: tuple[str, ...]
     curve_every: int
@@ -441,6 +448,7 @@ def stream(settings: StreamTask) -> Stream:
         memory_policy=config.memory_policy,
         generations_per_pair=config.generations_per_pair,
         predict_change=config.predict_change,
+        calibration_decay=config.calibration_decay if config.calibrate_change else None,
         switch_at=settings.switch_at,
         output_names=log.sensor_names,
         curve_every=settings.curve_every,

@@ -49,6 +49,12 @@ task:
   # Learn the change of the sensors (0.5 + (next - current) / 2), as the MDB does; false:
   # learn the next readings.
   predict_change: true
+  # With predict_change: scale each learner's predicted change, sensor by sensor, by the
+  # gain its earlier predictions of new pairs earned (0 until then, at most 1), so that a
+  # learner whose changes carry nothing predicts as persistence (pbga_torch/core/calibration.py).
+  calibrate_change: true
+  # The weight of a pair one step older in those gains (0.99: about the last 100 pairs).
+  calibration_decay: 0.99
   mlp_learning_rate: 0.0003
   # null: the Adam steps that cost what the PBGA's generations cost (equal compute).
   mlp_steps_per_pair: null

@@ -28,12 +28,13 @@ from matplotlib.figure import Figure
 from omegaconf import DictConfig, OmegaConf
 
 from pbga_torch import baselines
+from pbga_torch.core.calibration import ChangeCalibration, prequential_prediction
 from pbga_torch.core.checks import POSITIVE, WIDTHS, Flag, Integer, Maybe, OneOf, Real, check_settings, setting
 from pbga_torch.core.config import PBGAConfig
 from pbga_torch.core.engine import PBGA
 from pbga_torch.core.genome import Architecture
 from pbga_torch.core.memory import MemoryPolicy, ShortTermMemory
-from pbga_torch.core.world_model import change_targets, changed
+from pbga_torch.core.world_model import change_targets
 from pbga_torch.data.streams import ActionPerceptionStream, StreamConfig, load_stream
 from pbga_torch.tasks.checkpoints import CheckpointConfig, deferred_interruptions, save_checkpoint, settings_record
 from pbga_torch.tasks.settings import ConfigError, RunConfig, checked, flush_denormals, run_config
@@ -70,6 +71,11 @@ class ReplayConfig:
             ``0.5 + (next - current) / 2`` (:func:`~pbga_torch.core.world_model.change_targets`),
             and its prediction is turned back into sensor values, as the MDB's world
             models do (``mdb.predict_change``); False: they learn the next readings.
+        calibrate_change: with ``predict_change``, every such learner's predicted change
+            is scaled per sensor by the gain its earlier predictions of new pairs earned
+            (:class:`~pbga_torch.core.calibration.ChangeCalibration`: 0 until then, at
+            most 1), so a learner whose changes carry nothing predicts as persistence.
+        calibration_decay: the weight of a pair one step older in those gains, in (0, 1].
         mlp_learning_rate: Adam's step size (> 0).
         mlp_steps_per_pair: Adam steps per pair (>= 1), None for the steps that cost
             what the PBGA's generations cost (:func:`~pbga_torch.baselines.equal_compute_steps`).
@@ -86,6 +92,8 @@ class ReplayConfig:
     hidden: tuple[int, ...] = setting((8, 8), WIDTHS)
     generations_per_pair: int = setting(3, Integer(low=1))
     predict_change: bool = setting(True, Flag())
+    calibrate_change: bool = setting(True, Flag())
+    calibration_decay: float = setting(0.99, Real(0.0, 1.0, low_open=True))
     mlp_learning_rate: float = setting(3e-4, POSITIVE)
     mlp_steps_per_pair: int | None = setting(None, Maybe(Integer(low=1)))
     last_fraction: float = setting(0.25, Real(0.0, 1.0, low_open=True))
@@ -160,7 +168,14 @@ def run(
         dtype=inputs.dtype,
     )
     if checkpoint is None:
-        state = ReplayState.start(tuple(learners), len(inputs), targets.shape[1], device)
+        calibrated = tuple(
+            name
+            for name, learner in learners.items()
+            if config.calibrate_change and baselines.predicts_change(learner, config.predict_change)
+        )
+        state = ReplayState.start(
+            tuple(learners), len(inputs), targets.shape[1], device, calibrated, config.calibration_decay
+        )
         logger.scalar("reliability/skipped_rows", len(stream.skipped), 0)  # bad rows of the log (bad_rows=skip)
     else:
         for name, learner in learners.items():
@@ -214,21 +229,34 @@ class ReplayState:
             (pair 0 has no model before it); NaN where no pair has been predicted yet.
         running: ``{learner: sum of the per-pair MSE so far}`` (the TensorBoard curves).
         seconds: ``{learner: seconds spent learning so far}``.
+        calibrations: ``{learner: its ChangeCalibration}`` for the learners whose predicted
+            changes are calibrated (:attr:`ReplayConfig.calibrate_change`).
     """
 
     pairs: int
     predictions: dict[str, torch.Tensor]
     running: dict[str, float]
     seconds: dict[str, float]
+    calibrations: dict[str, ChangeCalibration]
 
     @classmethod
-    def start(cls, names: tuple[str, ...], n_pairs: int, n_outputs: int, device: torch.device) -> ReplayState:
-        """The state before the first of ``n_pairs`` pairs."""
+    def start(
+        cls,
+        names: tuple[str, ...],
+        n_pairs: int,
+        n_outputs: int,
+        device: torch.device,
+        calibrated: tuple[str, ...] = (),
+        decay: float = 1.0,
+    ) -> ReplayState:
+        """The state before the first of ``n_pairs`` pairs, with a calibration for each
+        learner of ``calibrated``."""
         return cls(
             pairs=0,
             predictions={name: torch.full((n_pairs - 1, n_outputs), float("nan"), device=device) for name in names},
             running=dict.fromkeys(names, 0.0),
             seconds=dict.fromkeys(names, 0.0),
+            calibrations={name: ChangeCalibration.start(n_outputs, decay, device) for name in calibrated},
         )
 
 
@@ -285,7 +313,9 @@ def prequential_step(
     Args:
         inputs: ``[N, n_inputs]``, the sensors first; targets: ``[N, n_outputs]``.
         predict_change: ``memory`` holds change targets, and the learners but persistence
-            predict the change (:attr:`ReplayConfig.predict_change`).
+            predict the change (:attr:`ReplayConfig.predict_change`); those with a
+            calibration in ``state`` have their change scaled by it (by the pairs before
+            this one), which then scores the uncalibrated change against the one that came.
     """
     t = state.pairs
     pair_inputs, pair_targets = inputs[t : t + 1], targets[t : t + 1]
@@ -294,7 +324,7 @@ def prequential_step(
         for name, learner in learners.items():
             predicted = learner.predict(pair_inputs)
             if baselines.predicts_change(learner, predict_change):
-                predicted = changed(current, predicted)
+                predicted = prequential_prediction(current, predicted, pair_targets, state.calibrations.get(name))
             state.predictions[name][t - 1] = predicted[0]
             state.running[name] += float((state.predictions[name][t - 1] - pair_targets[0]).square().mean())
             logger.scalar(f"replay/prequential_mse/{name}", state.running[name] / t, t)

@@ -120,6 +120,35 @@ def test_with_predict_change_the_memory_holds_changes_and_predictions_are_readin
         torch.testing.assert_close(state.predictions["no_change"], torch.full((2, 2), 0.5))
 
 
+class RisingByTwoTenths(NoChange):
+    """A learner that always predicts a change of +0.2 (the change target 0.6)."""
+
+    def predict(self, inputs):
+        return torch.full((len(inputs), 2), 0.6)
+
+
+def test_a_calibrated_change_is_trusted_only_once_earlier_pairs_bore_it_out():
+    # every pair rises by 0.2 on sensor 0 and stays on sensor 1; the learner predicts +0.2
+    inputs = torch.tensor([[0.1, 0.5, 0.0], [0.3, 0.5, 0.0], [0.5, 0.5, 0.0], [0.7, 0.5, 0.0]])
+    targets = torch.cat([inputs[1:, :2], torch.tensor([[0.9, 0.5]])])
+    engine = pbga_torch.PBGA(pbga_torch.Architecture(3, (4,), 2), pbga_torch.PBGAConfig(population=10))
+    learners = {
+        "persistence": pbga_torch.baselines.Persistence(2),
+        "rising": RisingByTwoTenths(),
+        "pbga": pbga_torch.baselines.EvolvedLearner(engine, generations=1),
+    }
+    memory = pbga_torch.ShortTermMemory(8, 3, 2)
+    state = replay.ReplayState.start(tuple(learners), 4, 2, torch.device("cpu"), ("rising",), decay=1.0)
+    for _ in range(4):
+        replay.prequential_step(learners, memory, inputs, targets, state, NullLogger(), True)
+    predicted = state.predictions["rising"]
+    # pair 1: nothing scored yet, so no change is trusted (persistence); from pair 2 on,
+    # sensor 0's gain is 1 (pair 1 rose as predicted) and sensor 1's 0 (it stayed)
+    torch.testing.assert_close(predicted[0], state.predictions["persistence"][0])
+    torch.testing.assert_close(predicted[1:], targets[2:])
+    torch.testing.assert_close(state.calibrations["rising"].gain, torch.tensor([1.0, 0.0]))
+
+
 def test_the_default_mlp_gets_the_pbga_compute():
     learners = replay.make_learners(replay_settings(), 6, 4)
     assert learners["adam_mlp"].steps_per_learn == 100  # 100 individuals x 3 generations / 3
