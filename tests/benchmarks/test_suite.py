@@ -374,6 +374,7 @@ def test_the_optuna_sweep_tunes_pbga_over_the_tasks(tmp_path):
     command += ["hydra.sweeper.sampler.n_startup_trials=2", f"hydra.sweep.dir={sweep}"]
     subprocess.run(command, cwd=ROOT, check=True, capture_output=True, text=True, timeout=120)
     results = [json.loads(p.read_text()) for p in sorted(sweep.rglob("result.json"))]
-    assert len(results) == 2 and all(len(r["runs"]) == 2 for r in results)
+    # 2 tasks x the 2 training seeds of conf/tune_pbga.yaml
+    assert len(results) == 2 and all(len(r["runs"]) == 4 and r["seed"] == [0, 1] for r in results)
     assert results[0]["learner_settings"]["config"] != results[1]["learner_settings"]["config"]
     assert "best_value" in (sweep / "optimization_results.yaml").read_text()
