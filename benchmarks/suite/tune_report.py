@@ -131,7 +131,10 @@ def analyse(
     report: dict[str, Any] = {
         "training_seeds": training_seeds,
         "tasks": tasks,
-        "trials": [{"trial": t, "objective": score(t, tasks), "settings": settings[t]} for t in ranked],
+        "trials": [
+            {"trial": t, "objective": score(t, tasks), "settings": settings[t], "errors": errors[t]} for t in ranked
+        ],
+        "defaults": default_training,
         "best_trial": best,
         "defaults_objective": geometric_mean([default_training[t] for t in tasks]),
         "left_out": left_out,

@@ -5,3 +5,13 @@
 defaults:
   - base
   - _self_
+# The app's tasks keep the operator settings they were developed and measured with (the
+# MDB's tables in the README, the replay study); PBGAConfig's own defaults were since tuned
+# on the world-model suite (README "Tuned defaults"), which on the MDB's obstacle task
+# SUITE_MDB_PLACEHOLDER
+crossover_rate: 0.1
+mutation_rate: 0.1
+mutation_scale: 0.5
+mutation_adaptation: 0.0
+promoter_mutation_rate: 0.01
+tournament_size: 2

@@ -34,6 +34,12 @@ TORCH_DTYPES = {DType.float32: torch.float32, DType.float64: torch.float64}
 class PBGAConfig:
     """Settings of a PBGA engine; every field has a default that works out of the box.
 
+    The operators' defaults (``init_scale`` to ``tournament_size``) were chosen by an
+    Optuna sweep over the world-model task suite (``benchmarks/suite``, README "Tuned
+    defaults"): 40 trials on seeds 0 and 1, checked with each task left out and on
+    seeds 2-4. The ``pbga`` app's tasks keep the settings they were measured with
+    (``configs/pbga/default.yaml``).
+
     Attributes:
         population: number of individuals P (>= 2).
         promoter_probability: chance that a promoter is on at initialization, in [0, 1].
@@ -53,7 +59,7 @@ class PBGAConfig:
             learning rate τ (>= 0) of each individual's own mutation scale, which an
             offspring inherits (the geometric mean of its parents' when they are crossed)
             and multiplies by ``exp(τ N(0, 1))`` before mutating its genes with it, so the
-            scale fits the task and shrinks as the models converge. 0 (the default) keeps
+            scale fits the task and shrinks as the models converge. 0 keeps
             ``mutation_scale`` for everyone.
         promoter_mutation_rate: chance, per promoter gene, that it flips, in [0, 1].
         tournament_size: candidates per parent draw in each per-output selection (>= 1).
@@ -91,13 +97,13 @@ class PBGAConfig:
     population: int = setting(400, Integer(low=2))
     promoter_probability: float = setting(0.5, PROBABILITY)
     init_scale: float = setting(2.0, POSITIVE)
-    crossover_rate: float = setting(0.1, PROBABILITY)
+    crossover_rate: float = setting(0.058, PROBABILITY)
     promoter_crossover_rate: float = setting(0.0, PROBABILITY)
-    mutation_rate: float = setting(0.1, PROBABILITY)
-    mutation_scale: float = setting(0.5, POSITIVE)
-    mutation_adaptation: float = setting(0.0, Real(low=0.0))
-    promoter_mutation_rate: float = setting(0.01, PROBABILITY)
-    tournament_size: int = setting(2, Integer(low=1))
+    mutation_rate: float = setting(0.068, PROBABILITY)
+    mutation_scale: float = setting(1.5, POSITIVE)
+    mutation_adaptation: float = setting(0.049, Real(low=0.0))
+    promoter_mutation_rate: float = setting(0.036, PROBABILITY)
+    tournament_size: int = setting(6, Integer(low=1))
     selection: Selection = setting(Selection.per_output, OneOf(Selection))
     elitism: bool = setting(True, Flag())
     refinement_steps: int = setting(0, Integer(low=0))
