@@ -7,8 +7,8 @@ defaults:
   - _self_
 # The app's tasks keep the operator settings they were developed and measured with (the
 # MDB's tables in the README, the replay study); PBGAConfig's own defaults were since tuned
-# on the world-model suite (README "Tuned defaults"), which on the MDB's obstacle task
-# SUITE_MDB_PLACEHOLDER
+# on the world-model suite (README "Tuned defaults"); on the MDB's obstacle task those gave
+# a mean success of 0.38 against 0.48 with these (seeds 0-4, docs/studies.md section 5).
 crossover_rate: 0.1
 mutation_rate: 0.1
 mutation_scale: 0.5

@@ -77,7 +77,7 @@ def test_load_state_dict_refuses_other_settings_unless_told_and_names_the_field(
     state = saved.state_dict()
     engine = pb.PBGA(ARCH, pb.PBGAConfig(population=10), seed=2)
     with pytest.raises(
-        ValueError, match=r"PBGAConfig.mutation_rate=0.3, this one 0.1 \(load_state_dict\(state, strict=False\)"
+        ValueError, match=r"PBGAConfig.mutation_rate=0.3, this one 0.068 \(load_state_dict\(state, strict=False\)"
     ):
         engine.load_state_dict(state)
     with pytest.raises(ValueError, match=r"PBGAConfig.dtype='float32', this one 'float64'"):
@@ -360,6 +360,6 @@ def test_self_adaptive_scales_are_saved_and_refused_by_an_engine_without_them():
         resumed.step(memory)
     assert torch.equal(resumed.population.mutation_scales, whole.population.mutation_scales)
     assert torch.equal(resumed.population.genes, whole.population.genes)
-    plain = pb.PBGA(ARCH, pb.PBGAConfig(population=30), seed=1)
+    plain = pb.PBGA(ARCH, pb.PBGAConfig(population=30, mutation_adaptation=0.0), seed=1)
     with pytest.raises(ValueError, match="mutation_adaptation"):
         plain.load_state_dict(engine_state(first), strict=False)
