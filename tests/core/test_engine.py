@@ -83,7 +83,7 @@ def test_load_state_dict_refuses_other_settings_unless_told_and_names_the_field(
     with pytest.raises(ValueError, match=r"PBGAConfig.dtype='float32', this one 'float64'"):
         pb.PBGA(ARCH, pb.PBGAConfig(population=10, mutation_rate=0.3, dtype="float64")).load_state_dict(state)
     engine.load_state_dict(state, strict=False)
-    assert torch.equal(engine.population.genes, saved.population.genes) and engine.config.mutation_rate == 0.1
+    assert torch.equal(engine.population.genes, saved.population.genes) and engine.config.mutation_rate == 0.068
 
 
 def test_a_state_without_a_memory_leaves_none_attached():

@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+from importlib.resources import files
+
 import gymnasium as gym
 import numpy as np
 import pytest
 import torch
+from omegaconf import OmegaConf
 
 import pbga_torch as pb
 import pbga_torch.envs
@@ -242,6 +245,14 @@ def test_body_needs_one_feedback_index_per_action():
         Body((0, 1), 1, hermes.satisfaction, circular=(5,))
 
 
+def app_engine_config(population: int) -> pb.PBGAConfig:
+    """The engine settings the ``pbga`` app gives the MDB (``configs/pbga/default.yaml``: the
+    operator settings before the suite's tuning, with which the MDB was measured)."""
+    values = OmegaConf.to_container(OmegaConf.load(files("pbga_torch.configs").joinpath("pbga/default.yaml")))
+    values.pop("defaults")
+    return pb.PBGAConfig(**{**values, "population": population})
+
+
 @pytest.mark.parametrize(
     ("env_id", "body", "obs_dim"),
     [
@@ -252,7 +263,7 @@ def test_body_needs_one_feedback_index_per_action():
 )
 def test_a_short_run_on_each_robot(env_id, body, obs_dim):
     config = MDBConfig(iterations=12, start_perceptions=8, horizon=4, memory_capacity=10)
-    brain = MDB(body, obs_dim, config, pb.PBGAConfig(population=40), seed=1)
+    brain = MDB(body, obs_dim, config, app_engine_config(population=40), seed=1)
     robot = Robot(gym.make(env_id), body, seed=1)
     brain.iterate(robot)
     early_model = brain.world_models.world_model()
