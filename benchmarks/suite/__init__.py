@@ -7,13 +7,17 @@ fixed set of tasks, under equal learning-time budgets, in one process each.
         hydra/launcher=joblib hydra.launcher.n_jobs=1                   # a sweep
     python -m benchmarks.suite.report multirun/suite/<time> --out benchmarks/results/suite
     python -m benchmarks.suite --config-name tune_pbga -m               # Optuna tunes PBGAConfig
+    python -m benchmarks.suite.tune_report multirun/suite_tune/<time> --defaults <jobs> \
+        --held-out <jobs>                                               # ... checked
     python -m benchmarks.suite.record                                   # re-record the robot tasks
 
 - :mod:`~benchmarks.suite.tasks`: the tasks (``conf/task/``, one file each);
 - :mod:`~benchmarks.suite.peers`: the learners (``conf/learner/``);
 - :mod:`~benchmarks.suite.measure`: the error on held-out data against learning time;
 - :mod:`~benchmarks.suite.app`: the Hydra job; :mod:`~benchmarks.suite.report`: the tables
-  and figures of a sweep; :mod:`~benchmarks.suite.record`: the robot tasks' data files.
+  and figures of a sweep; :mod:`~benchmarks.suite.tune_report`: an Optuna sweep checked
+  with each task left out and on held-out seeds; :mod:`~benchmarks.suite.record`: the
+  robot tasks' data files.
 
 The EvoTorch peers and the Optuna sweeper need ``pip install -e ".[bench]"``.
 """
