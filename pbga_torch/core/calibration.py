@@ -56,8 +56,9 @@ class ChangeCalibration:
     @property
     def gain(self) -> torch.Tensor:
         """``[n_outputs]`` the gains in [0, 1] (0 before any prediction was scored)."""
-        safe = torch.where(self.predicted_squared > 0, self.predicted_squared, torch.ones_like(self.predicted_squared))
-        return torch.where(self.predicted_squared > 0, self.predicted_by_came / safe, 0.0).clamp(0.0, 1.0)
+        # where no change was predicted both sums are 0, and so is the gain
+        tiny = torch.finfo(self.predicted_squared.dtype).tiny
+        return (self.predicted_by_came / self.predicted_squared.clamp_min(tiny)).clamp(0.0, 1.0)
 
     def __call__(self, change: torch.Tensor) -> torch.Tensor:
         """``change [..., n_outputs]`` predicted -> the calibrated change, same shape."""

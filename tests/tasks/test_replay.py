@@ -97,16 +97,22 @@ class NoChange:
         return torch.full((len(inputs), 2), 0.5)
 
 
+def beside_a_tiny_pbga(**learners) -> dict:
+    """Persistence, ``learners`` and a 10-individual PBGA (which the replay step logs) on
+    3 inputs and 2 sensors."""
+    engine = pbga_torch.PBGA(pbga_torch.Architecture(3, (4,), 2), pbga_torch.PBGAConfig(population=10))
+    return {
+        "persistence": pbga_torch.baselines.Persistence(2),
+        **learners,
+        "pbga": pbga_torch.baselines.EvolvedLearner(engine, generations=1),
+    }
+
+
 @pytest.mark.parametrize("predict_change", [True, False])
 def test_with_predict_change_the_memory_holds_changes_and_predictions_are_readings(predict_change):
     inputs = torch.tensor([[0.2, 0.6, 1.0], [0.4, 0.5, 0.0], [0.1, 0.9, 1.0]])
     targets = torch.cat([inputs[1:, :2], torch.tensor([[0.3, 0.3]])])
-    engine = pbga_torch.PBGA(pbga_torch.Architecture(3, (4,), 2), pbga_torch.PBGAConfig(population=10))
-    learners = {
-        "persistence": pbga_torch.baselines.Persistence(2),
-        "no_change": NoChange(),
-        "pbga": pbga_torch.baselines.EvolvedLearner(engine, generations=1),
-    }
+    learners = beside_a_tiny_pbga(no_change=NoChange())
     memory = pbga_torch.ShortTermMemory(8, 3, 2)
     state = replay.ReplayState.start(tuple(learners), 3, 2, torch.device("cpu"))
     for _ in range(3):
@@ -131,12 +137,7 @@ def test_a_calibrated_change_is_trusted_only_once_earlier_pairs_bore_it_out():
     # every pair rises by 0.2 on sensor 0 and stays on sensor 1; the learner predicts +0.2
     inputs = torch.tensor([[0.1, 0.5, 0.0], [0.3, 0.5, 0.0], [0.5, 0.5, 0.0], [0.7, 0.5, 0.0]])
     targets = torch.cat([inputs[1:, :2], torch.tensor([[0.9, 0.5]])])
-    engine = pbga_torch.PBGA(pbga_torch.Architecture(3, (4,), 2), pbga_torch.PBGAConfig(population=10))
-    learners = {
-        "persistence": pbga_torch.baselines.Persistence(2),
-        "rising": RisingByTwoTenths(),
-        "pbga": pbga_torch.baselines.EvolvedLearner(engine, generations=1),
-    }
+    learners = beside_a_tiny_pbga(rising=RisingByTwoTenths())
     memory = pbga_torch.ShortTermMemory(8, 3, 2)
     state = replay.ReplayState.start(tuple(learners), 4, 2, torch.device("cpu"), ("rising",), decay=1.0)
     for _ in range(4):
