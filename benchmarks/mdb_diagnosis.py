@@ -97,7 +97,7 @@ class Diagnosis:
 
     def achieved(self, policy) -> dict[str, float]:
         episodes = self.settings.mdb.evaluation_episodes
-        result = evaluate(policy, [self.env], self.body, episodes, self.settings.mdb.evaluation_steps, self.start)
+        result = evaluate(policy, self.env, self.body, episodes, self.settings.mdb.evaluation_steps, self.start)
         return {"success": result.success, "satisfaction": result.satisfaction, "collisions": result.collisions}
 
     @property

@@ -8,6 +8,8 @@ over individuals or samples.
 
 from __future__ import annotations
 
+import copy
+
 import torch
 
 from pbga_torch.core.genome import Population
@@ -44,6 +46,14 @@ class Phenotype:
 
     def __len__(self) -> int:
         return self.output_patterns.shape[0]
+
+    def to(self, device: torch.device | str) -> Phenotype:
+        """The same phenotype on ``device`` (itself if it is there already)."""
+        moved = copy.copy(self)
+        moved.output_patterns = self.output_patterns.to(device)
+        moved.weights = [w.to(device) for w in self.weights]
+        moved.biases = [b.to(device) for b in self.biases]
+        return moved
 
     def __call__(self, inputs: torch.Tensor) -> torch.Tensor:
         """Predict with every individual.

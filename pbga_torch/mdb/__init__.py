@@ -8,6 +8,7 @@ from pbga_torch.mdb.config import MDBConfig, Scorer
 from pbga_torch.mdb.evaluation import (
     BASELINES,
     Episode,
+    EpisodeWorkers,
     Evaluation,
     Policy,
     Trace,
@@ -22,6 +23,7 @@ __all__ = [
     "MDB",
     "Body",
     "Episode",
+    "EpisodeWorkers",
     "Evaluation",
     "Evolution",
     "Iteration",

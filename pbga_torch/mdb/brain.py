@@ -20,6 +20,7 @@ An action output that a strategy does not express stays at 0.5, no action
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import logging
 import time
@@ -61,6 +62,12 @@ class Strategy:
     def __call__(self, perception: torch.Tensor) -> torch.Tensor:
         """``perception [B, n_p] -> unit actions [B, n_actions]``."""
         return unit_actions(self.phenotype(perception), self.phenotype.output_patterns)[0]
+
+    def to(self, device: torch.device | str) -> Strategy:
+        """The same strategy on ``device``."""
+        moved = copy.copy(self)
+        moved.phenotype = self.phenotype.to(device)
+        return moved
 
 
 def unit_actions(outputs: torch.Tensor, output_patterns: torch.Tensor) -> torch.Tensor:

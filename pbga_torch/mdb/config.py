@@ -48,8 +48,9 @@ class MDBConfig:
             and for the baselines (:mod:`pbga_torch.mdb.evaluation`).
         evaluation_steps: the steps every evaluation episode counts (>= 1): a collision
             ends it as a failure whose remaining steps score 0.
-        evaluation_workers: threads that play evaluation episodes side by side, each on
-            its own environment (>= 1); the results do not depend on it.
+        evaluation_workers: processes that play evaluation episodes side by side, each
+            on its own environment (>= 1; 1 plays them in the run's own process); the
+            results do not depend on it (:class:`~pbga_torch.mdb.EpisodeWorkers`).
         trace_steps: steps of the final trajectory on which the world model's predictions
             are compared with the simulated perceptions (>= 2).
         bad_readings: an observation with NaN, inf or out-of-range readings: ``"skip"``

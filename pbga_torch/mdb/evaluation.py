@@ -17,12 +17,24 @@ gains by ending its episodes early:
 
 Episode k of every evaluation starts from ``env.reset(seed=seed + k)``, so the MDB at
 every iteration and every baseline meet the same start poses and objectives.
+
+:class:`EpisodeWorkers` plays the episodes of an evaluation side by side in worker
+processes, with the same result as one environment in the calling process. Threads do
+not pay here: a MuJoCo call is a few microseconds between Python steps that hold the GIL,
+and two threads played the episodes of an MDB evaluation in 0.95-1.0x the time of one.
 """
 
 from __future__ import annotations
 
+import math
+import multiprocessing
+import os
+import signal
+import threading
+import time
 from collections.abc import Callable, Sequence
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 
 import gymnasium as gym
@@ -30,7 +42,7 @@ import numpy as np
 import torch
 
 from pbga_torch.mdb.body import Body, Robot, action_to_unit
-from pbga_torch.mdb.brain import MDB
+from pbga_torch.mdb.brain import MDB, Strategy
 
 #: ``observation [obs_dim] -> unit action [n_actions]`` in [0, 1].
 Policy = Callable[[np.ndarray], np.ndarray]
@@ -191,9 +203,106 @@ def run_episode(
     return Episode(succeeded, float(scores.mean()), False, False, step + 1)
 
 
+class EpisodeWorkers:
+    """Worker processes that play evaluation episodes side by side, each on its own
+    environment; pass them to :func:`evaluate` in place of an environment.
+
+    The policy factories and the body cross to the workers by pickling: module-level
+    functions, ``functools.partial`` of them, and this module's policies
+    (:func:`greedy_policy`, :func:`baseline_policies`) do; lambdas do not. The workers start
+    fresh interpreters (the ``spawn`` method, safe beside torch's and the logger's threads),
+    run torch with one thread, ignore SIGINT and SIGTERM (the calling process handles them
+    and shuts the workers down) and exit on their own when it dies.
+
+    Args:
+        make_env: builds a worker's environment; picklable, such as a
+            ``functools.partial(gymnasium.make, id, **kwargs)``.
+        processes: how many workers (>= 1).
+        flush_denormal: run the workers with ``torch.set_flush_denormal(True)``, as the
+            calling process should then be, so that a policy computes the same there.
+    """
+
+    def __init__(self, make_env: Callable[[], gym.Env], processes: int, flush_denormal: bool = False) -> None:
+        if processes < 1:
+            raise ValueError(f"EpisodeWorkers needs at least 1 process, got {processes}")
+        self.processes = processes
+        self._pool = ProcessPoolExecutor(
+            processes,
+            multiprocessing.get_context("spawn"),
+            initializer=_start_worker,
+            initargs=(make_env, flush_denormal, os.getpid()),
+        )
+        # Started now, so that their imports overlap the caller's work.
+        self._started = [self._pool.submit(_worker_ready) for _ in range(processes)]
+
+    @staticmethod
+    def can_start() -> str | None:
+        """Why this process cannot start workers, or None if it can: a daemonic process
+        may not have children, and a process whose multiprocessing start method is not
+        the standard library's (a worker of joblib's loky, which Hydra's joblib launcher
+        runs jobs in) passes it to its children, which cannot find it."""
+        if multiprocessing.current_process().daemon:
+            return "this is a daemonic process"
+        method = multiprocessing.get_start_method(allow_none=True)
+        if method not in (None, *multiprocessing.get_all_start_methods()):
+            return f"this process's multiprocessing start method is {method!r}"
+        return None
+
+    def play(self, policy: PolicyFactory, body: Body, episodes: int, max_steps: int, seed: int) -> list[Episode]:
+        """Episodes k in ``range(episodes)``, as :func:`run_episode` plays them from
+        ``reset(seed=seed + k)``, in order; chunks of them go to whichever worker is free."""
+        size = max(1, math.ceil(episodes / (4 * self.processes)))
+        chunks = [range(start, min(start + size, episodes)) for start in range(0, episodes, size)]
+        try:
+            futures = [self._pool.submit(_play, policy, body, chunk, max_steps, seed) for chunk in chunks]
+            return [episode for future in futures for episode in future.result()]
+        except BrokenProcessPool as error:
+            raise RuntimeError(f"an evaluation worker process died ({error})") from None
+
+    def close(self) -> None:
+        """Stop the workers (the episodes under way are dropped)."""
+        self._pool.shutdown(wait=True, cancel_futures=True)
+
+    def __enter__(self) -> EpisodeWorkers:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+#: A worker process's environment (set by :func:`_start_worker`).
+_worker_env: gym.Env | None = None
+
+
+def _start_worker(make_env: Callable[[], gym.Env], flush_denormal: bool, parent: int) -> None:
+    global _worker_env
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    threading.Thread(target=_exit_without, args=(parent,), daemon=True).start()
+    torch.set_num_threads(1)
+    torch.set_flush_denormal(flush_denormal)
+    _worker_env = make_env()
+
+
+def _exit_without(parent: int) -> None:
+    """End this worker once its parent is gone (killed, so that it never shut it down)."""
+    while os.getppid() == parent:
+        time.sleep(0.5)
+    os._exit(0)
+
+
+def _worker_ready() -> None:
+    """Nothing: a task that makes a worker start."""
+
+
+def _play(policy: PolicyFactory, body: Body, chunk: range, max_steps: int, seed: int) -> list[Episode]:
+    assert _worker_env is not None, "_play runs in a worker process started by _start_worker"
+    return [run_episode(policy(k), _worker_env, body, seed + k, max_steps) for k in chunk]
+
+
 def evaluate(
     policy: PolicyFactory,
-    env: gym.Env | Sequence[gym.Env],
+    env: gym.Env | EpisodeWorkers,
     body: Body,
     episodes: int,
     max_steps: int,
@@ -203,34 +312,84 @@ def evaluate(
     """Play ``policy(k)`` on episode k (from ``reset(seed=seed + k)``) for k in
     ``range(episodes)``, each of ``max_steps`` steps; ``iteration`` labels the result.
 
-    Given several environments (built alike), their episodes are played side by side in
-    as many threads, each thread on its own environment (MuJoCo releases the GIL while it
-    steps); every episode starts from its own seeded reset, so the result is the same
-    whatever the number of environments."""
-    envs = [env] if isinstance(env, gym.Env) else list(env)
-
-    def play(worker: int) -> list[tuple[int, Episode]]:
-        own = range(worker, episodes, len(envs))
-        return [(k, run_episode(policy(k), envs[worker], body, seed + k, max_steps)) for k in own]
-
-    if len(envs) == 1:
-        played = play(0)
+    ``env`` is an environment, or :class:`EpisodeWorkers` that play the episodes side by
+    side on theirs (built alike): every episode starts from its own seeded reset, so the
+    result is the same either way."""
+    if isinstance(env, EpisodeWorkers):
+        played = env.play(policy, body, episodes, max_steps, seed)
     else:
-        with ThreadPoolExecutor(len(envs)) as pool:
-            played = [episode for chunk in pool.map(play, range(len(envs))) for episode in chunk]
-    return Evaluation.of(
-        [episode for _, episode in sorted(played, key=lambda e: e[0])], iteration, body.success is not None
-    )
+        played = [run_episode(policy(k), env, body, seed + k, max_steps) for k in range(episodes)]
+    return Evaluation.of(played, iteration, body.success is not None)
 
 
-def greedy_policy(brain: MDB) -> PolicyFactory:
-    """The brain's current strategy, without exploration, on every episode."""
-    perception = list(brain.body.perception)
+@dataclass(frozen=True)
+class GreedyPolicy:
+    """A copy of a strategy, played without exploration on every episode (a policy
+    factory: ``policy(episode)`` is the policy, ``observation [obs_dim] -> unit action``).
 
-    def play(observation: np.ndarray) -> np.ndarray:
-        return brain.act(observation[perception], explore=False)
+    Attributes:
+        strategy: the strategy, on the CPU: one observation at a time is faster there.
+        perception: the observation indices the strategy perceives.
+        dtype: the dtype of its inputs.
+    """
 
-    return lambda episode: play
+    strategy: Strategy
+    perception: tuple[int, ...]
+    dtype: torch.dtype
+
+    def __call__(self, episode: int) -> Policy:
+        return self.act
+
+    def act(self, observation: np.ndarray) -> np.ndarray:
+        with torch.no_grad():
+            x = torch.as_tensor(observation[list(self.perception)], dtype=self.dtype)[None]
+            return self.strategy(x)[0].numpy().astype(np.float64)
+
+
+def greedy_policy(brain: MDB) -> GreedyPolicy:
+    """The brain's current strategy, without exploration, on every episode (it plays as
+    ``brain.act(perception, explore=False)``; later evolution does not change it)."""
+    if brain.strategy is None:
+        raise ValueError("the brain has no strategy yet: evolve it first (MDB.iterate)")
+    return GreedyPolicy(brain.strategy.to("cpu"), tuple(brain.body.perception), brain.memory.inputs.dtype)
+
+
+@dataclass(frozen=True)
+class RandomActions:
+    """Uniform unit actions ``[n_actions]``, episode k from ``np.random.default_rng((seed, k))``."""
+
+    n_actions: int
+    seed: int
+
+    def __call__(self, episode: int) -> Policy:
+        rng = np.random.default_rng((self.seed, episode))
+        return lambda observation: rng.uniform(0.0, 1.0, self.n_actions)
+
+
+@dataclass(frozen=True)
+class FixedAction:
+    """Always the unit action ``unit`` ``[n_actions]``."""
+
+    unit: np.ndarray
+
+    def __call__(self, episode: int) -> Policy:
+        return self.act
+
+    def act(self, observation: np.ndarray) -> np.ndarray:
+        return self.unit
+
+
+@dataclass(frozen=True)
+class Controller:
+    """A hand-written ``controller(observation) -> action [n_actions]`` in [-1, 1]."""
+
+    controller: Callable[[np.ndarray], np.ndarray]
+
+    def __call__(self, episode: int) -> Policy:
+        return self.act
+
+    def act(self, observation: np.ndarray) -> np.ndarray:
+        return action_to_unit(self.controller(observation))
 
 
 def baseline_policies(
@@ -245,15 +404,10 @@ def baseline_policies(
     fixed = action_to_unit(np.asarray(straight, dtype=np.float64))
     if fixed.shape != (n_actions,):
         raise ValueError(f"the straight action must have {n_actions} entries, got {list(straight)}")
-
-    def random(episode: int) -> Policy:
-        rng = np.random.default_rng((seed, episode))
-        return lambda observation: rng.uniform(0.0, 1.0, n_actions)
-
     return {
-        "random": random,
-        "straight": lambda episode: lambda observation: fixed,
-        "hand_controller": lambda episode: lambda observation: action_to_unit(hand_controller(observation)),
+        "random": RandomActions(n_actions, seed),
+        "straight": FixedAction(fixed),
+        "hand_controller": Controller(hand_controller),
     }
 
 

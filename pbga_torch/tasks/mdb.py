@@ -7,8 +7,10 @@ app's ``seed``, ``device``, ``progress`` and ``logger`` are shared with every ta
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import functools
+import logging
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -36,13 +38,15 @@ from pbga_torch.mdb import (
     greedy_policy,
     trace,
 )
-from pbga_torch.mdb.evaluation import EpisodePath, record_paths
+from pbga_torch.mdb.evaluation import EpisodePath, EpisodeWorkers, record_paths
 from pbga_torch.tasks.checkpoints import CheckpointConfig, deferred_interruptions, save_checkpoint, settings_record
 from pbga_torch.tasks.settings import ConfigError, RunConfig, checked, flush_denormals, run_config
 from pbga_torch.tasks.summary import numbers
 from pbga_torch.tracking import figures
 from pbga_torch.tracking.progress import Progress
 from pbga_torch.tracking.tensorboard import TensorBoardLogger
+
+log = logging.getLogger(__name__)
 
 #: The groups the mdb task reads besides the app's own keys.
 GROUPS = ("robot", "mdb", "checkpoint", "resume")
@@ -134,6 +138,11 @@ class RobotConfig:
     def perception_indices(self) -> tuple[int, ...]:
         return _indices("perception", self.perception)
 
+    def env_factory(self) -> functools.partial[gym.Env]:
+        """A picklable ``() -> environment`` for worker processes (without
+        :meth:`make_env`'s checks: call that first)."""
+        return functools.partial(_make_registered_env, self.env, dict(self.env_kwargs))
+
     def make_env(self) -> gym.Env:
         """The environment; a constructor argument it refuses, or a model file it cannot
         find, raises :class:`ConfigError`."""
@@ -204,9 +213,32 @@ def run(
     continues from it and ends as the uninterrupted run would have.
     """
     flush_denormals()
+    robot_config, workers = settings.robot, settings.mdb.evaluation_workers
+    refused = EpisodeWorkers.can_start() if workers > 1 else None
+    if refused is not None:
+        log.info("evaluation episodes played in this process (%s): mdb.evaluation_workers=%d unused", refused, workers)
+    with contextlib.ExitStack() as stack:
+        # Started first, so that the workers' imports overlap the brain's construction.
+        evaluator = (
+            stack.enter_context(EpisodeWorkers(robot_config.env_factory(), workers, flush_denormal=True))
+            if workers > 1 and refused is None
+            else None
+        )
+        return _run(settings, logger, output_dir, checkpoint, evaluator)
+
+
+def _run(
+    settings: MDBSettings,
+    logger: TensorBoardLogger,
+    output_dir: Path,
+    checkpoint: dict[str, Any] | None,
+    workers: EpisodeWorkers | None,
+) -> dict[str, Any]:
+    """:func:`run`, with its evaluations played by ``workers`` (None: in this process)."""
     robot_config, config, seed = settings.robot, settings.mdb, settings.run.seed
     env = robot_config.make_env()
-    evaluation_envs = [robot_config.make_env() for _ in range(config.evaluation_workers)]
+    local_env = robot_config.make_env()  # the evaluation episodes' paths and the final trace
+    evaluator = local_env if workers is None else workers
     body = robot_config.body(env)
     brain = MDB(body, int(np.prod(env.observation_space.shape)), config, settings.pbga, seed, settings.run.device)
     robot = Robot(env, body, seed)
@@ -235,21 +267,11 @@ def run(
     if not state.baselines:
         policies = baseline_policies(body.n_actions, robot_config.straight, robot_config.hand_controller, seed)
         state.paths["hand_controller"] = record_paths(
-            policies["hand_controller"],
-            evaluation_envs[0],
-            body,
-            PATH_EPISODES,
-            config.evaluation_steps,
-            _evaluation_seed(seed),
+            policies["hand_controller"], local_env, body, PATH_EPISODES, config.evaluation_steps, _evaluation_seed(seed)
         )
         for name, policy in policies.items():
             state.baselines[name] = evaluate(
-                policy,
-                evaluation_envs,
-                body,
-                config.evaluation_episodes,
-                config.evaluation_steps,
-                _evaluation_seed(seed),
+                policy, evaluator, body, config.evaluation_episodes, config.evaluation_steps, _evaluation_seed(seed)
             )
 
     def save() -> None:
@@ -265,7 +287,7 @@ def run(
     ):
         progress.resume_at(brain.iterations)
         while brain.iterations < config.iterations:
-            _iterate(brain, robot, evaluation_envs, state, logger, settings)
+            _iterate(brain, robot, evaluator, local_env, state, logger, settings)
             due = brain.iterations % settings.checkpoint.every == 0 or brain.iterations == config.iterations
             if due or stop.requested:
                 save()
@@ -273,10 +295,10 @@ def run(
             if stop.requested:
                 raise KeyboardInterrupt(f"stopped by signal {stop.requested} after iteration {brain.iterations}")
     final = trace(
-        brain, Robot(evaluation_envs[0], body, _evaluation_seed(seed) + config.evaluation_episodes), config.trace_steps
+        brain, Robot(local_env, body, _evaluation_seed(seed) + config.evaluation_episodes), config.trace_steps
     )
     model = brain.world_model()
-    files = _write_results(output_dir, brain, model, robot_config, state, final, logger, evaluation_envs[0])
+    files = _write_results(output_dir, brain, model, robot_config, state, final, logger, local_env)
     return _summary(settings, brain, model, state, final, files)
 
 
@@ -335,12 +357,14 @@ class RunState:
 def _iterate(
     brain: MDB,
     robot: Robot,
-    evaluation_envs: list[gym.Env],
+    evaluator: gym.Env | EpisodeWorkers,
+    local_env: gym.Env,
     state: RunState,
     logger: TensorBoardLogger,
     settings: MDBSettings,
 ) -> None:
-    """One iteration of the loop, logged and recorded in ``state``, evaluated when due."""
+    """One iteration of the loop, logged and recorded in ``state``, evaluated when due
+    (the episodes played by ``evaluator``, the paths in ``local_env``)."""
     config = settings.mdb
     iteration = brain.iterate(robot)
     step = iteration.index
@@ -355,7 +379,7 @@ def _iterate(
     if step == 1 or step % config.evaluation_every == 0 or step == config.iterations:
         evaluation = evaluate(
             greedy_policy(brain),
-            evaluation_envs,
+            evaluator,
             brain.body,
             config.evaluation_episodes,
             config.evaluation_steps,
@@ -371,7 +395,7 @@ def _iterate(
         if step == 1 or step == config.iterations:
             state.paths[f"MDB after iteration {step}"] = record_paths(
                 greedy_policy(brain),
-                evaluation_envs[0],
+                local_env,
                 brain.body,
                 PATH_EPISODES,
                 config.evaluation_steps,
@@ -579,6 +603,14 @@ def _memory_mse(model: WorldModel | ChangeModel, brain: MDB) -> list[float]:
     """``[n_p]`` mean squared error of ``model``'s next perceptions over the brain's memory."""
     with torch.no_grad():
         return (model(brain.memory.inputs) - brain.next_perceptions()).square().mean(0).tolist()
+
+
+def _make_registered_env(env_id: str, kwargs: dict[str, Any]) -> gym.Env:
+    """``gymnasium.make(env_id, **kwargs)`` with the package's robots registered (in a
+    worker process, nothing has imported them yet)."""
+    import pbga_torch.envs  # noqa: F401  (registers the robots)
+
+    return gym.make(env_id, **kwargs)
 
 
 def _evaluation_seed(seed: int) -> int:

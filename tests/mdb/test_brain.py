@@ -105,6 +105,14 @@ def test_exploration_decays_and_the_strategy_acts_in_the_unit_interval():
     assert actions.shape == (11, 1) and np.all((actions >= 0) & (actions <= 1))
 
 
+def test_the_greedy_policy_acts_as_the_brain_without_exploration():
+    brain, robot = line_brain()
+    brain.iterate(robot)
+    policy = greedy_policy(brain)(0)
+    for position in np.linspace(0, 1, 7):
+        np.testing.assert_array_equal(policy(np.array([position])), brain.act(np.array([position]), explore=False))
+
+
 def test_greedy_acting_leaves_the_random_stream_alone():
     brain, robot = line_brain()
     brain.iterate(robot)
