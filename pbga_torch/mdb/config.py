@@ -48,9 +48,10 @@ class MDBConfig:
             and for the baselines (:mod:`pbga_torch.mdb.evaluation`).
         evaluation_steps: the steps every evaluation episode counts (>= 1): a collision
             ends it as a failure whose remaining steps score 0.
-        evaluation_workers: processes that play evaluation episodes side by side, each
-            on its own environment (>= 1; 1 plays them in the run's own process); the
-            results do not depend on it (:class:`~pbga_torch.mdb.EpisodeWorkers`).
+        evaluation_workers: processes that play the evaluation episodes, each on its own
+            environment, while the brain goes on learning (>= 0; 0 plays them in the
+            run's own process, in turn); the results do not depend on it
+            (:class:`~pbga_torch.mdb.EpisodeWorkers`).
         trace_steps: steps of the final trajectory on which the world model's predictions
             are compared with the simulated perceptions (>= 2).
         bad_readings: an observation with NaN, inf or out-of-range readings: ``"skip"``
@@ -74,7 +75,7 @@ class MDBConfig:
     evaluation_every: int = setting(20, Integer(low=1))
     evaluation_episodes: int = setting(50, Integer(low=1))
     evaluation_steps: int = setting(100, Integer(low=1))
-    evaluation_workers: int = setting(2, Integer(low=1))
+    evaluation_workers: int = setting(2, Integer(low=0))
     trace_steps: int = setting(200, Integer(low=2))
     bad_readings: OnBadData = setting(OnBadData.skip, OneOf(OnBadData))
 

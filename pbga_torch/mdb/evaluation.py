@@ -33,7 +33,7 @@ import signal
 import threading
 import time
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 
@@ -248,16 +248,26 @@ class EpisodeWorkers:
             return f"this process's multiprocessing start method is {method!r}"
         return None
 
-    def play(self, policy: PolicyFactory, body: Body, episodes: int, max_steps: int, seed: int) -> list[Episode]:
-        """Episodes k in ``range(episodes)``, as :func:`run_episode` plays them from
-        ``reset(seed=seed + k)``, in order; chunks of them go to whichever worker is free."""
+    def evaluate(
+        self,
+        policy: PolicyFactory,
+        body: Body,
+        episodes: int,
+        max_steps: int,
+        seed: int,
+        iteration: int | None = None,
+    ) -> PendingEvaluation:
+        """Start :func:`evaluate` on the workers and return at once: chunks of the
+        episodes go to whichever worker is free, and the caller goes on with its own work
+        (pickling the policy and the body when this is called, so that later changes to
+        them do not count)."""
         size = max(1, math.ceil(episodes / (4 * self.processes)))
         chunks = [range(start, min(start + size, episodes)) for start in range(0, episodes, size)]
         try:
             futures = [self._pool.submit(_play, policy, body, chunk, max_steps, seed) for chunk in chunks]
-            return [episode for future in futures for episode in future.result()]
         except BrokenProcessPool as error:
             raise RuntimeError(f"an evaluation worker process died ({error})") from None
+        return PendingEvaluation(futures, iteration, body.success is not None)
 
     def close(self) -> None:
         """Stop the workers (the episodes under way are dropped)."""
@@ -268,6 +278,25 @@ class EpisodeWorkers:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+class PendingEvaluation:
+    """An evaluation under way in :class:`EpisodeWorkers`."""
+
+    def __init__(self, futures: list[Future[list[Episode]]], iteration: int | None, has_success: bool) -> None:
+        self._futures, self.iteration, self._has_success = futures, iteration, has_success
+
+    def done(self) -> bool:
+        """Whether :meth:`result` would return without waiting."""
+        return all(future.done() for future in self._futures)
+
+    def result(self) -> Evaluation:
+        """The evaluation, once its episodes are played (waits for them)."""
+        try:
+            played = [episode for future in self._futures for episode in future.result()]
+        except BrokenProcessPool as error:
+            raise RuntimeError(f"an evaluation worker process died ({error})") from None
+        return Evaluation.of(played, self.iteration, self._has_success)
 
 
 #: A worker process's environment (set by :func:`_start_worker`).
@@ -316,9 +345,8 @@ def evaluate(
     side on theirs (built alike): every episode starts from its own seeded reset, so the
     result is the same either way."""
     if isinstance(env, EpisodeWorkers):
-        played = env.play(policy, body, episodes, max_steps, seed)
-    else:
-        played = [run_episode(policy(k), env, body, seed + k, max_steps) for k in range(episodes)]
+        return env.evaluate(policy, body, episodes, max_steps, seed, iteration).result()
+    played = [run_episode(policy(k), env, body, seed + k, max_steps) for k in range(episodes)]
     return Evaluation.of(played, iteration, body.success is not None)
 
 

@@ -38,7 +38,7 @@ from pbga_torch.mdb import (
     greedy_policy,
     trace,
 )
-from pbga_torch.mdb.evaluation import EpisodePath, EpisodeWorkers, record_paths
+from pbga_torch.mdb.evaluation import EpisodePath, EpisodeWorkers, PendingEvaluation, PolicyFactory, record_paths
 from pbga_torch.tasks.checkpoints import CheckpointConfig, deferred_interruptions, save_checkpoint, settings_record
 from pbga_torch.tasks.settings import ConfigError, RunConfig, checked, flush_denormals, run_config
 from pbga_torch.tasks.summary import numbers
@@ -214,14 +214,14 @@ def run(
     """
     flush_denormals()
     robot_config, workers = settings.robot, settings.mdb.evaluation_workers
-    refused = EpisodeWorkers.can_start() if workers > 1 else None
+    refused = EpisodeWorkers.can_start() if workers else None
     if refused is not None:
         log.info("evaluation episodes played in this process (%s): mdb.evaluation_workers=%d unused", refused, workers)
     with contextlib.ExitStack() as stack:
         # Started first, so that the workers' imports overlap the brain's construction.
         evaluator = (
             stack.enter_context(EpisodeWorkers(robot_config.env_factory(), workers, flush_denormal=True))
-            if workers > 1 and refused is None
+            if workers and refused is None
             else None
         )
         return _run(settings, logger, output_dir, checkpoint, evaluator)
@@ -238,7 +238,6 @@ def _run(
     robot_config, config, seed = settings.robot, settings.mdb, settings.run.seed
     env = robot_config.make_env()
     local_env = robot_config.make_env()  # the evaluation episodes' paths and the final trace
-    evaluator = local_env if workers is None else workers
     body = robot_config.body(env)
     brain = MDB(body, int(np.prod(env.observation_space.shape)), config, settings.pbga, seed, settings.run.device)
     robot = Robot(env, body, seed)
@@ -264,17 +263,17 @@ def _run(
         },
     )
 
-    if not state.baselines:
+    evaluations = Evaluations(workers, local_env, body, config, _evaluation_seed(seed), state, logger)
+    evaluations.restart(state.unfinished)
+    if checkpoint is None:
         policies = baseline_policies(body.n_actions, robot_config.straight, robot_config.hand_controller, seed)
+        evaluations.baselines(policies)
         state.paths["hand_controller"] = record_paths(
             policies["hand_controller"], local_env, body, PATH_EPISODES, config.evaluation_steps, _evaluation_seed(seed)
         )
-        for name, policy in policies.items():
-            state.baselines[name] = evaluate(
-                policy, evaluator, body, config.evaluation_episodes, config.evaluation_steps, _evaluation_seed(seed)
-            )
 
     def save() -> None:
+        state.unfinished = evaluations.unfinished()
         payload = {"brain": brain.state_dict(), "robot": robot.state_dict(), "run": state}
         save_checkpoint(
             output_dir, brain.iterations, {**settings_record(settings.source), **payload}, settings.checkpoint.keep
@@ -287,7 +286,8 @@ def _run(
     ):
         progress.resume_at(brain.iterations)
         while brain.iterations < config.iterations:
-            _iterate(brain, robot, evaluator, local_env, state, logger, settings)
+            _iterate(brain, robot, evaluations, state, logger, settings)
+            evaluations.collect(wait=False)
             due = brain.iterations % settings.checkpoint.every == 0 or brain.iterations == config.iterations
             if due or stop.requested:
                 save()
@@ -298,7 +298,9 @@ def _run(
         brain, Robot(local_env, body, _evaluation_seed(seed) + config.evaluation_episodes), config.trace_steps
     )
     model = brain.world_model()
-    files = _write_results(output_dir, brain, model, robot_config, state, final, logger, local_env)
+    files = _save_models(output_dir, brain, model)  # while the last evaluation is played
+    evaluations.collect(wait=True)
+    files |= _write_figures(output_dir, brain, model, robot_config, state, final, logger, local_env)
     return _summary(settings, brain, model, state, final, files)
 
 
@@ -344,6 +346,8 @@ class RunState:
         first_model: the world model after the first iteration (the summary compares it
             with the final one).
         modules: the world model's modules as last logged.
+        unfinished: the evaluations under way when it was saved, as
+            :meth:`Evaluations.unfinished` gives them: a resumed run plays them again.
     """
 
     records: list[IterationRecord] = field(default_factory=list)
@@ -352,19 +356,18 @@ class RunState:
     paths: dict[str, list[EpisodePath]] = field(default_factory=dict)
     first_model: WorldModel | ChangeModel | None = None
     modules: list[str] | None = None
+    unfinished: list[Unfinished] = field(default_factory=list)
 
 
 def _iterate(
     brain: MDB,
     robot: Robot,
-    evaluator: gym.Env | EpisodeWorkers,
-    local_env: gym.Env,
+    evaluations: Evaluations,
     state: RunState,
     logger: TensorBoardLogger,
     settings: MDBSettings,
 ) -> None:
-    """One iteration of the loop, logged and recorded in ``state``, evaluated when due
-    (the episodes played by ``evaluator``, the paths in ``local_env``)."""
+    """One iteration of the loop, logged and recorded in ``state``, evaluated when due."""
     config = settings.mdb
     iteration = brain.iterate(robot)
     step = iteration.index
@@ -377,37 +380,118 @@ def _iterate(
         state.modules = described
         logger.text("world_model/modules", "\n\n".join(described), step)
     if step == 1 or step % config.evaluation_every == 0 or step == config.iterations:
-        evaluation = evaluate(
-            greedy_policy(brain),
-            evaluator,
-            brain.body,
-            config.evaluation_episodes,
-            config.evaluation_steps,
-            _evaluation_seed(settings.run.seed),
-            iteration=step,
-        )
-        state.evaluations.append(evaluation)
-        predicted = iteration.evolution.predicted_satisfaction
-        logger.log_scalars(
-            {"task/predicted_satisfaction": predicted, "task/satisfaction_gap": predicted - evaluation.satisfaction},
-            step,
-        )
+        evaluations.evaluate(brain, step, iteration.evolution.predicted_satisfaction)
         if step == 1 or step == config.iterations:
             state.paths[f"MDB after iteration {step}"] = record_paths(
                 greedy_policy(brain),
-                local_env,
+                evaluations.local_env,
                 brain.body,
                 PATH_EPISODES,
                 config.evaluation_steps,
                 _evaluation_seed(settings.run.seed),
             )
-        for prefix, scored in [("task", evaluation), *((f"baseline/{n}", e) for n, e in state.baselines.items())]:
-            logger.log_scalars(
+
+
+@dataclass(frozen=True)
+class Unfinished:
+    """An evaluation that was started: what plays it again.
+
+    Attributes:
+        baseline: the baseline's name, or None for the MDB's strategy.
+        iteration: the iteration after which it was started (None for a baseline).
+        predicted: the satisfaction the strategy was predicted to reach (NaN for a baseline).
+        policy: the policy it plays (a copy of the strategy of its iteration).
+    """
+
+    baseline: str | None
+    iteration: int | None
+    predicted: float
+    policy: PolicyFactory
+
+
+class Evaluations:
+    """The run's evaluations and baselines, recorded in ``state`` and logged in order.
+
+    With ``workers``, they are played there while the brain goes on learning (the other
+    core is idle while it evolves), and :meth:`collect` records the finished ones; without,
+    in ``local_env``, at once. The results are the same either way: an evaluation plays a
+    copy of the strategy of its iteration (:func:`~pbga_torch.mdb.greedy_policy`).
+    """
+
+    def __init__(
+        self,
+        workers: EpisodeWorkers | None,
+        local_env: gym.Env,
+        body: Body,
+        config: MDBConfig,
+        seed: int,
+        state: RunState,
+        logger: TensorBoardLogger,
+    ) -> None:
+        self.workers, self.local_env, self.body, self.config = workers, local_env, body, config
+        self.seed, self.state, self.logger = seed, state, logger
+        #: started and not yet recorded, oldest first, each with its result or its
+        #: evaluation under way
+        self._pending: list[tuple[Unfinished, PendingEvaluation | Evaluation]] = []
+
+    def baselines(self, policies: Mapping[str, PolicyFactory]) -> None:
+        """Start the baselines (``state.baselines`` once collected)."""
+        self.restart([Unfinished(name, None, float("nan"), policy) for name, policy in policies.items()])
+
+    def evaluate(self, brain: MDB, iteration: int, predicted: float) -> None:
+        """Start the evaluation of the brain's current strategy after ``iteration``,
+        which was predicted to reach satisfaction ``predicted``."""
+        self.restart([Unfinished(None, iteration, predicted, greedy_policy(brain))])
+
+    def restart(self, started: list[Unfinished]) -> None:
+        """Start these evaluations (in this order, after those under way)."""
+        episodes, steps = self.config.evaluation_episodes, self.config.evaluation_steps
+        for evaluation in started:
+            if self.workers is None:
+                result = evaluate(
+                    evaluation.policy, self.local_env, self.body, episodes, steps, self.seed, evaluation.iteration
+                )
+            else:
+                result = self.workers.evaluate(
+                    evaluation.policy, self.body, episodes, steps, self.seed, evaluation.iteration
+                )
+            self._pending.append((evaluation, result))
+        self.collect(wait=False)
+
+    def unfinished(self) -> list[Unfinished]:
+        """The evaluations started and not yet recorded (for a checkpoint)."""
+        return [started for started, _ in self._pending]
+
+    def collect(self, wait: bool) -> None:
+        """Record and log the evaluations finished, in the order they were started (with
+        ``wait``, all of them, waiting for those under way)."""
+        while self._pending:
+            started, result = self._pending[0]
+            if isinstance(result, PendingEvaluation):
+                if not (wait or result.done()):
+                    return
+                result = result.result()
+            self._pending.pop(0)
+            if started.baseline is not None:
+                self.state.baselines[started.baseline] = result
+            else:
+                self.state.evaluations.append(result)
+                self._log(result, started.predicted)
+
+    def _log(self, evaluation: Evaluation, predicted: float) -> None:
+        step = evaluation.iteration
+        self.logger.log_scalars(
+            {"task/predicted_satisfaction": predicted, "task/satisfaction_gap": predicted - evaluation.satisfaction},
+            step,
+        )
+        scored = [("task", evaluation), *((f"baseline/{n}", e) for n, e in self.state.baselines.items())]
+        for prefix, result in scored:
+            self.logger.log_scalars(
                 {
-                    f"{prefix}/satisfaction": scored.satisfaction,
-                    f"{prefix}/collisions": scored.collisions / scored.episodes,
-                    f"{prefix}/steps": scored.steps,
-                    **({} if scored.success is None else {f"{prefix}/success": scored.success}),
+                    f"{prefix}/satisfaction": result.satisfaction,
+                    f"{prefix}/collisions": result.collisions / result.episodes,
+                    f"{prefix}/steps": result.steps,
+                    **({} if result.success is None else {f"{prefix}/success": result.success}),
                 },
                 step,
             )
@@ -454,7 +538,21 @@ def _status(record: IterationRecord, evaluation: Evaluation | None) -> str:
     return text
 
 
-def _write_results(
+def _save_models(output_dir: Path, brain: MDB, model: WorldModel | ChangeModel) -> dict[str, str]:
+    """The final world model (state dict and ONNX) and the engines' state; returns the
+    file names by key."""
+    files = {
+        "world_model_state_dict": output_dir / "world_model.pt",
+        "world_model_onnx": output_dir / "world_model.onnx",
+        "engines": output_dir / "mdb.pt",
+    }
+    torch.save(model.state_dict(), files["world_model_state_dict"])
+    model.save_onnx(files["world_model_onnx"])
+    torch.save(brain.state_dict(), files["engines"])
+    return {name: path.name for name, path in files.items()}
+
+
+def _write_figures(
     output_dir: Path,
     brain: MDB,
     model: WorldModel | ChangeModel,
@@ -464,16 +562,10 @@ def _write_results(
     logger: TensorBoardLogger,
     evaluation_env: gym.Env,
 ) -> dict[str, str]:
+    """The run's figures, as PNG files and in TensorBoard; returns the file names by key."""
     records = state.records
     step = records[-1].index
-    files = {
-        "world_model_state_dict": output_dir / "world_model.pt",
-        "world_model_onnx": output_dir / "world_model.onnx",
-        "engines": output_dir / "mdb.pt",
-    }
-    torch.save(model.state_dict(), files["world_model_state_dict"])
-    model.save_onnx(files["world_model_onnx"])
-    torch.save(brain.state_dict(), files["engines"])
+    files = {}
     iterations = [record.index for record in records]
     drawn = {
         "predictions": figures.predictions(

@@ -20,6 +20,7 @@ from tensorboard.backend.event_processing.event_accumulator import EventAccumula
 
 import pbga_torch
 from pbga_torch.mdb.brain import MDB
+from pbga_torch.mdb.evaluation import PendingEvaluation
 from pbga_torch.tasks import mdb
 from pbga_torch.tasks.app import compose_config
 from pbga_torch.tasks.checkpoints import CheckpointError, checkpoint_paths, load_latest, save_checkpoint
@@ -85,6 +86,39 @@ def test_a_run_stopped_at_any_iteration_and_resumed_ends_as_the_uninterrupted_ru
     assert checkpoint_paths(tmp_path)[-1].name == f"iteration_{stop_at:07d}.pt"  # saved at the interruption
     monkeypatch.setattr(MDB, "evolve", real_evolve)
     run_in_process(tmp_path, EVERY_THIRD, load_latest(tmp_path))
+    assert digest(tmp_path) == uninterrupted
+
+
+def test_evaluations_under_way_at_a_checkpoint_are_played_again_on_resume(tmp_path, monkeypatch, uninterrupted):
+    """No evaluation counts as finished before the run waits for it (at its end), so the
+    checkpoint at the stop holds the evaluation of iteration 4, still under way."""
+    monkeypatch.setattr(PendingEvaluation, "done", lambda self: False)
+    real_evolve = MDB.evolve
+
+    def interrupted(brain):
+        if brain.iterations == 4:
+            os.kill(os.getpid(), signal.SIGINT)
+        return real_evolve(brain)
+
+    monkeypatch.setattr(MDB, "evolve", interrupted)
+    with pytest.raises(KeyboardInterrupt, match="after iteration 5"):
+        run_in_process(tmp_path, EVERY_THIRD)
+    state = load_latest(tmp_path)["run"]
+    assert [(u.baseline, u.iteration) for u in state.unfinished] == [
+        ("random", None),
+        ("straight", None),
+        ("hand_controller", None),
+        (None, 1),
+        (None, 4),
+    ]
+    monkeypatch.setattr(MDB, "evolve", real_evolve)
+    run_in_process(tmp_path, EVERY_THIRD, load_latest(tmp_path))
+    assert digest(tmp_path) == uninterrupted
+
+
+def test_evaluations_played_in_this_process_give_the_run_played_by_worker_processes(tmp_path, uninterrupted):
+    """The default run plays its evaluations in two worker processes while it learns."""
+    run_in_process(tmp_path, [*SHORT, "mdb.evaluation_workers=0"])
     assert digest(tmp_path) == uninterrupted
 
 
