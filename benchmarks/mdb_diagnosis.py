@@ -61,7 +61,8 @@ def predicted_satisfaction(brain: MDB, policy: UnitPolicy) -> float:
     its strategies (:meth:`MDB.rollout_satisfaction`)."""
     starts = brain.memory.inputs[:, : brain.body.n_perceptions]
     with torch.no_grad():
-        total = brain.rollout_satisfaction(policy, starts, brain.world_model(), brain.internal_models.world_model())
+        world, internal = brain.world_model().batched(), brain.internal_models.world_model().batched()
+        total = brain.rollout_satisfaction(policy, starts, world, internal)
     return float(total.mean()) / brain.config.horizon
 
 

@@ -292,6 +292,7 @@ class MDB:
         Returns:
             ``fitness(phenotype, output_patterns) -> errors [P, n_actions]``.
         """
+        world, internal = world_model.batched(), internal_model.batched()  # the same functions, faster
         remembered = self.memory.inputs[:, : self.body.n_perceptions]
         picks = torch.randint(
             len(remembered), (self.config.start_perceptions,), generator=self.generator, device=self.device
@@ -305,7 +306,7 @@ class MDB:
                 actions = unit_actions(phenotype(perception.reshape(population, batch, -1)), output_patterns)
                 return actions.reshape(population * batch, -1)
 
-            total = self.rollout_satisfaction(policy, starts.repeat(population, 1), world_model, internal_model)
+            total = self.rollout_satisfaction(policy, starts.repeat(population, 1), world, internal)
             mean = total.reshape(population, batch).mean(1) / self.config.horizon
             return (1.0 - mean)[:, None].expand(population, self.body.n_actions)
 
@@ -315,8 +316,8 @@ class MDB:
         self,
         policy: Callable[[torch.Tensor], torch.Tensor],
         starts: torch.Tensor,
-        world_model: WorldModel | ChangeModel,
-        internal_model: WorldModel,
+        world_model: Callable[[torch.Tensor], torch.Tensor],
+        internal_model: Callable[[torch.Tensor], torch.Tensor],
     ) -> torch.Tensor:
         """The satisfaction ``policy`` (perceptions ``[N, n_p]`` -> unit actions
         ``[N, n_a]``) is predicted to earn from each of ``starts`` ``[N, n_p]``, summed over

@@ -59,6 +59,23 @@ def test_modules_with_empty_layers_equal_the_batched_phenotype(empty, shape):
     assert model.describe() == [f"{shape} -> outputs 0, 1, 2"]
 
 
+def test_the_batched_function_equals_the_modules_one_after_the_other():
+    """Over models with modules of different widths (padded to the widest) and modules of
+    several outputs, and the change model around them: the same numbers up to rounding."""
+    shapes = set()
+    shared = random_population(ARCH, 3, seed=9)
+    shared.promoters[:, ARCH.layout.unit_slices[-1]] = True
+    two_and_one = pb.WorldModel.assemble(shared, torch.tensor([[0.1, 0.1, 1], [1, 1, 0.1], [1, 1, 1]]))
+    for seed, model in [(seed, assembled(seed)[2]) for seed in range(6)] + [(6, two_and_one)]:
+        shapes |= {(tuple(m.expressed[:-1]), len(m.outputs)) for m in model.networks}
+        inputs = torch.rand(50, 5, generator=torch.Generator().manual_seed(seed))
+        with torch.no_grad():
+            torch.testing.assert_close(model.batched()(inputs), model(inputs), rtol=1e-6, atol=1e-6)
+            change = pb.ChangeModel(model, [0, 1, 2])
+            torch.testing.assert_close(change.batched()(inputs), change(inputs), rtol=1e-6, atol=1e-6)
+    assert len({hidden for hidden, _ in shapes}) > 1 and max(outputs for _, outputs in shapes) > 1
+
+
 def test_describe_uses_the_paper_notation():
     population, _errors, model = assembled(seed=5)
     for line, module in zip(model.describe(), model.networks):
