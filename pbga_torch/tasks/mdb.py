@@ -11,6 +11,7 @@ import contextlib
 import dataclasses
 import functools
 import logging
+import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -212,6 +213,7 @@ def run(
     one (``checkpoint``, from :func:`~pbga_torch.tasks.checkpoints.load_latest`), the run
     continues from it and ends as the uninterrupted run would have.
     """
+    started = time.perf_counter()
     flush_denormals()
     robot_config, workers = settings.robot, settings.mdb.evaluation_workers
     refused = EpisodeWorkers.can_start() if workers else None
@@ -224,7 +226,7 @@ def run(
             if workers and refused is None
             else None
         )
-        return _run(settings, logger, output_dir, checkpoint, evaluator)
+        return _run(settings, logger, output_dir, checkpoint, evaluator, started)
 
 
 def _run(
@@ -233,8 +235,10 @@ def _run(
     output_dir: Path,
     checkpoint: dict[str, Any] | None,
     workers: EpisodeWorkers | None,
+    started: float,
 ) -> dict[str, Any]:
-    """:func:`run`, with its evaluations played by ``workers`` (None: in this process)."""
+    """:func:`run`, with its evaluations played by ``workers`` (None: in this process),
+    started at ``time.perf_counter()`` ``started``."""
     robot_config, config, seed = settings.robot, settings.mdb, settings.run.seed
     env = robot_config.make_env()
     local_env = robot_config.make_env()  # the evaluation episodes' paths and the final trace
@@ -246,6 +250,7 @@ def _run(
         brain.load_state_dict(checkpoint["brain"])
         robot.load_state_dict(checkpoint["robot"])
         state = checkpoint["run"]
+    resumed_at = len(state.records)
     logger.layout(
         ENGINES,
         {
@@ -301,7 +306,12 @@ def _run(
     files = _save_models(output_dir, brain, model)  # while the last evaluation is played
     evaluations.collect(wait=True)
     files |= _write_figures(output_dir, brain, model, robot_config, state, final, logger, local_env)
-    return _summary(settings, brain, model, state, final, files)
+    # everything this process did: its iterations, evaluations and baselines, the figures
+    wall = time.perf_counter() - started
+    simulated = sum(r.simulated_time for r in state.records[resumed_at:])
+    summary = _summary(settings, brain, model, state, final, files)
+    summary["timing"] |= {"task_wall_s": wall, "task_real_time_factor": simulated / wall}
+    return summary
 
 
 @dataclass(frozen=True)

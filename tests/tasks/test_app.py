@@ -205,7 +205,11 @@ def test_the_readme_main_command_writes_models_summary_figures_and_events(tmp_pa
     }
     assert [e["iteration"] for e in summary["evaluations"]] == [1, 3]
     assert summary["reliability"] == {"simulator_faults": 0, "bad_readings": 0}
-    assert summary["timing"]["real_time_factor"] > 0
+    timing = summary["timing"]
+    assert timing["real_time_factor"] > 0
+    # the whole task, evaluations included, is slower than its iterations alone
+    assert 3 * timing["iteration_wall_s_mean"] < timing["task_wall_s"]
+    assert timing["task_real_time_factor"] == pytest.approx(3 * 0.5 / timing["task_wall_s"])
     assert all(m.startswith("6-") for m in summary["world_model"]["modules"])  # 5 perceptions and the turn
     assert set(summary["baselines"]) == {"random", "straight", "hand_controller"}
     for entry in [*summary["evaluations"], *summary["baselines"].values()]:
