@@ -29,6 +29,7 @@ from __future__ import annotations
 import math
 import multiprocessing
 import os
+import pickle
 import signal
 import threading
 import time
@@ -261,6 +262,13 @@ class EpisodeWorkers:
         episodes go to whichever worker is free, and the caller goes on with its own work
         (pickling the policy and the body when this is called, so that later changes to
         them do not count)."""
+        try:
+            pickle.dumps((policy, body))
+        except (pickle.PicklingError, AttributeError, TypeError) as error:
+            raise TypeError(
+                "the policy and the body cross to the worker processes by pickling: use module-level "
+                f"functions, functools.partial of them, or this module's policies ({error})"
+            ) from None
         size = max(1, math.ceil(episodes / (4 * self.processes)))
         chunks = [range(start, min(start + size, episodes)) for start in range(0, episodes, size)]
         try:

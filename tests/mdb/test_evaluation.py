@@ -220,6 +220,11 @@ def test_a_worker_process_that_dies_is_reported_by_name():
         evaluate(os._exit, workers, HERMES, 2, 5, 0)
 
 
+def test_a_policy_that_cannot_cross_to_the_workers_is_refused_by_name():
+    with EpisodeWorkers(HermesEnv, 1) as workers, pytest.raises(TypeError, match="cross to the worker processes"):
+        evaluate(RIGHT, workers, HERMES, 2, 5, 0)  # lambdas do not pickle
+
+
 def test_worker_processes_end_with_a_killed_parent():
     """The parent is SIGKILLed, so it never shuts its workers down: they end on their own."""
     script = (
