@@ -213,7 +213,9 @@ class EpisodeWorkers:
     (:func:`greedy_policy`, :func:`baseline_policies`) do; lambdas do not. The workers start
     fresh interpreters (the ``spawn`` method, safe beside torch's and the logger's threads),
     run torch with one thread, ignore SIGINT and SIGTERM (the calling process handles them
-    and shuts the workers down) and exit on their own when it dies.
+    and shuts the workers down) and exit on their own when it dies. As with any spawned
+    process, a script that starts them must guard its entry point with
+    ``if __name__ == "__main__":`` (the workers import it again).
 
     Args:
         make_env: builds a worker's environment; picklable, such as a
