@@ -63,6 +63,13 @@ class Strategy:
         """``perception [B, n_p] -> unit actions [B, n_actions]``."""
         return unit_actions(self.phenotype(perception), self.phenotype.output_patterns)[0]
 
+    def act(self, perception: np.ndarray, dtype: torch.dtype) -> np.ndarray:
+        """The unit action ``[n_actions]`` (float64) for one ``perception`` ``[n_p]``, fed
+        to the network in ``dtype``."""
+        with torch.no_grad():
+            x = torch.as_tensor(perception, dtype=dtype, device=self.phenotype.output_patterns.device)[None]
+            return self(x)[0].cpu().numpy().astype(np.float64)
+
     def to(self, device: torch.device | str) -> Strategy:
         """The same strategy on ``device``."""
         moved = copy.copy(self)
@@ -233,9 +240,7 @@ class MDB:
         if self.strategy is None or exploring:
             unit = torch.rand(self.body.n_actions, generator=self.generator, device=self.device)
             return unit.cpu().numpy().astype(np.float64)
-        with torch.no_grad():
-            x = torch.as_tensor(perception, dtype=self.memory.inputs.dtype, device=self.device)[None]
-            return self.strategy(x)[0].cpu().numpy().astype(np.float64)
+        return self.strategy.act(perception, self.memory.inputs.dtype)
 
     def remember(self, transition: Transition) -> None:
         """Store a transition's action-perception pair (the next perception continued

@@ -264,8 +264,8 @@ class EpisodeWorkers:
         episodes go to whichever worker is free, and the caller goes on with its own work
         (pickling the policy and the body when this is called, so that later changes to
         them do not count)."""
-        try:
-            pickle.dumps((policy, body))
+        try:  # once for all the chunks; the workers unpickle it
+            payload = pickle.dumps((policy, body))
         except (pickle.PicklingError, AttributeError, TypeError) as error:
             raise TypeError(
                 "the policy and the body cross to the worker processes by pickling: use module-level "
@@ -274,7 +274,7 @@ class EpisodeWorkers:
         size = max(1, math.ceil(episodes / (4 * self.processes)))
         chunks = [range(start, min(start + size, episodes)) for start in range(0, episodes, size)]
         try:
-            futures = [self._pool.submit(_play, policy, body, chunk, max_steps, seed) for chunk in chunks]
+            futures = [self._pool.submit(_play, payload, chunk, max_steps, seed) for chunk in chunks]
         except BrokenProcessPool as error:
             raise RuntimeError(f"an evaluation worker process died ({error})") from None
         return PendingEvaluation(futures, iteration, body.success is not None)
@@ -334,9 +334,20 @@ def _worker_ready() -> None:
     """Nothing: a task that makes a worker start."""
 
 
-def _play(policy: PolicyFactory, body: Body, chunk: range, max_steps: int, seed: int) -> list[Episode]:
+def _play(payload: bytes, chunk: range, max_steps: int, seed: int) -> list[Episode]:
+    """The episodes of ``chunk`` in this worker's environment; ``payload`` is the pickled
+    (policy factory, body)."""
     assert _worker_env is not None, "_play runs in a worker process started by _start_worker"
-    return [run_episode(policy(k), _worker_env, body, seed + k, max_steps) for k in chunk]
+    policy, body = pickle.loads(payload)
+    return play_episodes(policy, _worker_env, body, chunk, max_steps, seed)
+
+
+def play_episodes(
+    policy: PolicyFactory, env: gym.Env, body: Body, episodes: range, max_steps: int, seed: int
+) -> list[Episode]:
+    """Episodes k of ``episodes``, as :func:`run_episode` plays ``policy(k)`` from
+    ``reset(seed=seed + k)``."""
+    return [run_episode(policy(k), env, body, seed + k, max_steps) for k in episodes]
 
 
 def evaluate(
@@ -356,7 +367,7 @@ def evaluate(
     result is the same either way."""
     if isinstance(env, EpisodeWorkers):
         return env.evaluate(policy, body, episodes, max_steps, seed, iteration).result()
-    played = [run_episode(policy(k), env, body, seed + k, max_steps) for k in range(episodes)]
+    played = play_episodes(policy, env, body, range(episodes), max_steps, seed)
     return Evaluation.of(played, iteration, body.success is not None)
 
 
@@ -379,9 +390,7 @@ class GreedyPolicy:
         return self.act
 
     def act(self, observation: np.ndarray) -> np.ndarray:
-        with torch.no_grad():
-            x = torch.as_tensor(observation[list(self.perception)], dtype=self.dtype)[None]
-            return self.strategy(x)[0].numpy().astype(np.float64)
+        return self.strategy.act(observation[list(self.perception)], self.dtype)
 
 
 def greedy_policy(brain: MDB) -> GreedyPolicy:
