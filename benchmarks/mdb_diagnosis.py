@@ -16,8 +16,7 @@ way), then, each on the same 50 evaluation episodes as the run's (``mdb/evaluati
    strategies are, ``mdb.scorer``) of the MDB's strategy,
    of ``straight`` and of the hand controller, beside the satisfaction each achieves. The
    hand controller is rolled only when it reads nothing but the perception (Pioneer's
-   reads its 4 virtual sensors; Hermes's reads the raw IR legs, which the world model
-   does not predict).
+   reads its 4 virtual sensors, Hermes's the angle and the 3 virtual IR sensors).
 3. **More experience.** World models evolved for ``--pbga-generations`` on ``--pairs``
    random-action pairs, then 1 and 2 on them; and the mean squared error on those pairs
    (change targets) of a 64-64 MLP trained by Adam, the reference of what a deterministic

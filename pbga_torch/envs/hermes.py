@@ -156,9 +156,11 @@ def obstacle_satisfaction(obs: ArrayLike) -> ArrayLike:
 def hand_controller(observation: np.ndarray) -> np.ndarray:
     """A reactive rule, no learning: the turn ``[1]`` (float64) for one observation ``[11]``.
 
-    With proximity p = sqrt(1 - IR reading) per leg (0: nothing within range, 1: touching;
-    the square root reacts early), a side's proximity the largest of its front and middle
-    legs', and front the largest of the two front legs':
+    With proximity p = sqrt(1 - IR reading) (0: nothing within range, 1: touching; the
+    square root reacts early), a side's proximity that of its virtual IR sensor (the
+    largest of its front and middle legs'), and front that of the front one (the largest
+    of the two front legs'); it reads nothing but the angle and the virtual IR sensors, so
+    it can also be rolled through a world model of the obstacle task's perception:
 
     - towards: the objective's angle / 45 degrees, clipped to [-1, 1], times 1 minus the
       proximity of the side it turns to (no turning into what is beside the robot);
@@ -167,8 +169,7 @@ def hand_controller(observation: np.ndarray) -> np.ndarray:
     - turn = (1 - front) towards + front away, so what is ahead wins the closer it is.
     """
     angle = 2 * np.pi * float(observation[ANGLE]) - np.pi
-    fl, ml, _, fr, mr, _ = np.sqrt(1.0 - np.asarray(observation[IR_SENSORS], dtype=np.float64))  # LEGS order
-    left, right, front = max(fl, ml), max(fr, mr), max(fl, fr)
+    left, front, right = np.sqrt(1.0 - np.asarray(observation[VIRTUAL_IR], dtype=np.float64))
     towards = np.clip(angle / (np.pi / 4), -1.0, 1.0)
     towards *= 1 - (left if towards > 0 else right)
     away = np.sign(right - left) or np.sign(angle) or 1.0

@@ -3,6 +3,7 @@ world model, the hand controller on perceptions alone, and what it writes."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -25,7 +26,9 @@ def trained(robot: str, iterations: int = 3) -> tuple[mdb_diagnosis.Diagnosis, o
 
 def test_the_hand_controller_is_rolled_only_when_it_reads_the_perception_alone():
     hermes, hermes_brain = trained("hermes", 1)
-    assert mdb_diagnosis.perception_policy(hermes.settings, hermes_brain) is None  # it reads the IR legs
+    assert mdb_diagnosis.perception_policy(hermes.settings, hermes_brain) is not None  # the virtual IR
+    legs = dataclasses.replace(hermes.settings.robot, hand_controller=lambda o: np.array([1.0 - 2 * o[2]]))
+    assert mdb_diagnosis.perception_policy(dataclasses.replace(hermes.settings, robot=legs), hermes_brain) is None
     pioneer, brain = trained("pioneer", 1)
     policy = mdb_diagnosis.perception_policy(pioneer.settings, brain)
     perceptions = torch.rand(5, 4)

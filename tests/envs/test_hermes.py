@@ -222,8 +222,9 @@ def test_collision_terminates_or_is_reported():
 def observation(angle: float = 0.0, ir: dict[str, float] | None = None) -> np.ndarray:
     """An observation about 1 m from the objective, ``angle`` rad off (positive to the left),
     IR readings (fractions of the range) by leg, nothing seen by the others."""
-    readings = [(ir or {}).get(leg, 1.0) for leg in hermes.LEGS]
-    return np.array([0.3, (angle + np.pi) / (2 * np.pi), *readings], np.float32)
+    fl, ml, rl, fr, mr, rr = [(ir or {}).get(leg, 1.0) for leg in hermes.LEGS]
+    virtual = [min(fl, ml), min(fl, fr), min(fr, mr)]  # as HermesEnv reduces them
+    return np.array([0.3, (angle + np.pi) / (2 * np.pi), fl, ml, rl, fr, mr, rr, *virtual], np.float32)
 
 
 def turn(angle: float = 0.0, ir: dict[str, float] | None = None) -> float:
@@ -244,6 +245,29 @@ def test_hand_controller_turns_to_the_objective_and_away_from_obstacles():
     assert action.shape == (1,) and action.dtype == np.float64
     random = np.random.default_rng(0).uniform(0.0, 1.0, (200, 11)).astype(np.float32)
     assert all(-1.0 <= hermes.hand_controller(obs)[0] <= 1.0 for obs in random)
+
+
+def test_hand_controller_reads_the_legs_through_the_virtual_ir_sensors():
+    """The rule on the six legs' proximities (a side: the nearer of its front and middle
+    legs; front: the nearer front leg) is the rule on the virtual sensors, exactly."""
+
+    def on_the_legs(obs: np.ndarray) -> float:
+        angle = 2 * np.pi * float(obs[hermes.ANGLE]) - np.pi
+        fl, ml, _, fr, mr, _ = np.sqrt(1.0 - obs[hermes.IR_SENSORS].astype(np.float64))
+        left, right, front = max(fl, ml), max(fr, mr), max(fl, fr)
+        towards = np.clip(angle / (np.pi / 4), -1.0, 1.0)
+        towards *= 1 - (left if towards > 0 else right)
+        away = np.sign(right - left) or np.sign(angle) or 1.0
+        return (1 - front) * towards + front * away
+
+    rng = np.random.default_rng(1)
+    for _ in range(500):
+        legs = dict(zip(hermes.LEGS, np.where(rng.random(6) < 0.5, 1.0, rng.random(6))))
+        obs = observation(rng.uniform(-np.pi, np.pi), legs)
+        assert hermes.hand_controller(obs)[0] == on_the_legs(obs)
+    blind = observation(0.2, {"fl": 0.3})
+    blind[hermes.VIRTUAL_IR] = 1.0  # the legs alone do not steer it
+    assert hermes.hand_controller(blind)[0] == turn(0.2)
 
 
 @pytest.mark.parametrize(

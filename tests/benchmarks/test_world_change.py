@@ -1,0 +1,97 @@
+"""The world-change study (benchmarks/world_change.py): the mirrored steering, the
+schedule, the phase measures and what a run returns."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from benchmarks import world_change
+from pbga_torch.envs.hermes import HermesEnv
+from pbga_torch.mdb.evaluation import Controller, evaluate
+from pbga_torch.tasks import mdb as task
+from pbga_torch.tasks.app import compose_config
+
+
+def yaw_change(env: world_change.MirroredSteering, turn: float, steps: int = 4) -> float:
+    env.reset(seed=0, options={"pose": (0.0, 0.0, 0.0), "objective": (1.0, 1.0)})
+    start = env.unwrapped.sim.pose()[2]
+    for _ in range(steps):
+        env.step(np.array([turn]))
+    return float(np.angle(np.exp(1j * (env.unwrapped.sim.pose()[2] - start))))
+
+
+def test_mirrored_steering_turns_the_other_way_only_while_set():
+    env = world_change.MirroredSteering(HermesEnv(obstacles=False), 0)
+    assert yaw_change(env, 1.0) > 0.3  # +1 turns left (counter-clockwise)
+    env.mirrored = True
+    assert yaw_change(env, 1.0) < -0.3
+    assert env.action(np.array([0.25, 0.5]))[0] == -0.25 and env.action(np.array([0.25, 0.5]))[1] == 0.5
+    env.mirrored = False
+    action = np.array([0.25])
+    assert env.action(action) is action
+
+
+def test_the_hand_controller_fails_once_the_steering_is_mirrored():
+    settings = task.settings(compose_config(["robot=hermes_paper", "logger=none"]))
+    env = world_change.MirroredSteering(settings.robot.make_env(), -1)
+    body = settings.robot.body(env)
+    hand = Controller(settings.robot.hand_controller)
+    intact = evaluate(hand, env, body, 10, 100, 123).success
+    env.mirrored = True
+    mirrored = evaluate(hand, env, body, 10, 100, 123).success
+    assert intact >= 0.7 and mirrored <= 0.2
+
+
+@pytest.mark.parametrize(
+    "plan, message",
+    [
+        (dict(change_at=200, return_at=100), "--change-at"),
+        (dict(change_at=0), "--change-at"),
+        (dict(every=30), "--every"),
+        (dict(recovered=0.0), "--recovered"),
+    ],
+)
+def test_a_bad_schedule_is_refused_by_name(plan, message):
+    with pytest.raises(ValueError, match=message):
+        world_change.Plan(**plan)
+
+
+def test_the_phases_and_their_recovery():
+    plan = world_change.Plan(change_at=4, return_at=8, iterations=12, every=2, recovered=0.9)
+    assert [plan.mirrored(i) for i in range(12)] == [False] * 4 + [True] * 4 + [False] * 4
+    assert [plan.phase(i) for i in (2, 4, 6, 8, 10, 12)] == [0, 0, 1, 1, 2, 2]
+    curve = [(2, 0.5), (4, 1.0), (6, 0.0), (8, 0.4), (10, 0.95), (12, 0.9)]
+    measured = world_change.metrics(curve, plan)
+    assert measured["phase_success"] == pytest.approx([0.75, 0.2, 0.925])
+    assert measured["phase_end_success"] == [1.0, 0.4, 0.9]
+    # phase 0 reaches 0.9 at iteration 4; phase 1 never (censored at its 4 iterations);
+    # phase 2 at iteration 10, 2 after the return
+    assert measured["recovery_iterations"] == [4.0, 4.0, 2.0]
+
+
+@pytest.mark.slow
+def test_the_study_writes_its_table_and_figure(tmp_path):
+    argv = ["--change-at=2", "--return-at=4", "--iterations=6", "--every=2", "--seeds", "0", "1"]
+    argv += ["--variants", "pbga", "fixed_topology_ga", f"--out={tmp_path}", "--jobs=2"]
+    world_change.main([*argv, "--", "mdb.evaluation_episodes=2", "pbga.population=20"])
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["world_change.json", "world_change.md", "world_change.png"]
+    results = json.loads((tmp_path / "world_change.json").read_text())
+    assert results["overrides"] == ["robot=hermes_paper", "mdb.evaluation_episodes=2", "pbga.population=20"]
+    runs = results["runs"]
+    assert sorted((r["variant"], r["seed"]) for r in runs) == [
+        ("fixed_topology_ga", 0),
+        ("fixed_topology_ga", 1),
+        ("pbga", 0),
+        ("pbga", 1),
+    ]
+    assert all([i for i, _ in r["curve"]] == [2, 4, 6] and len(r["phase_success"]) == 3 for r in runs)
+    assert set(runs[0]["baselines"]) == {"intact", "mirrored"}
+    assert "| pbga | mirrored |" in (tmp_path / "world_change.md").read_text()
+
+
+def test_a_seed_override_is_refused():
+    with pytest.raises(SystemExit):
+        world_change.main(["--", "seed=3"])
