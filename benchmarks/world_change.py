@@ -15,13 +15,16 @@ body changes; the learner's worth is what it recovers.
 
 The variants, each the app's settings but for what their name says:
 
-- ``pbga``: as ``pbga`` runs;
+- ``pbga``: as ``pbga`` runs, its memory forgetting a world that has changed
+  (``mdb.surprise_threshold``, :meth:`~pbga_torch.mdb.MDB.remember`);
+- ``pbga_no_forgetting``: without that (``mdb.surprise_threshold=null``): the old world
+  leaves the 200-pair memory one pair per iteration;
 - ``fixed_topology_ga``: the three evolutions without promoters, every unit expressed
   (:func:`~pbga_torch.baselines.fixed_topology_config`): the paper's claim is that
   promoters and unexpressed genes let PBGA recover sooner, above all when an old world
   comes back;
-- ``pbga_memory_50``: a short-term memory of 50 pairs instead of 200, which forgets the
-  old world four times sooner.
+- ``pbga_memory_50``: no forgetting, and a short-term memory of 50 pairs instead of 200,
+  which the old world leaves four times sooner.
 
 Measured per run, then as mean and 95% CI over seeds: the mean success in each phase
 (before the change, mirrored, restored), the success at the end of each phase, and the
@@ -54,8 +57,12 @@ from pbga_torch.tasks.settings import flush_denormals
 #: name -> the variant's (pbga, mdb) settings made from the app's
 VARIANTS: dict[str, Callable[[Any, Any], tuple[Any, Any]]] = {
     "pbga": lambda pbga, mdb: (pbga, mdb),
+    "pbga_no_forgetting": lambda pbga, mdb: (pbga, dataclasses.replace(mdb, surprise_threshold=None)),
     "fixed_topology_ga": lambda pbga, mdb: (fixed_topology_config(pbga), mdb),
-    "pbga_memory_50": lambda pbga, mdb: (pbga, dataclasses.replace(mdb, memory_capacity=50)),
+    "pbga_memory_50": lambda pbga, mdb: (
+        pbga,
+        dataclasses.replace(mdb, memory_capacity=50, surprise_threshold=None),
+    ),
 }
 WORLDS = ("intact", "mirrored")
 PHASES = ("before the change", "mirrored", "restored")
@@ -143,7 +150,8 @@ def run(overrides: list[str], variant: str, plan: Plan) -> dict[str, Any]:
         brain.iterate(robot)
         if brain.iterations % plan.every == 0:
             curve.append((brain.iterations, success(greedy_policy(brain), plan.mirrored(brain.iterations - 1))))
-    return {"variant": variant, "seed": seed, "baselines": baselines, "curve": curve, **metrics(curve, plan)}
+    measured = {"baselines": baselines, "curve": curve, "forgettings": brain.forgettings}
+    return {"variant": variant, "seed": seed, **measured, **metrics(curve, plan)}
 
 
 def metrics(curve: list[tuple[int, float]], plan: Plan) -> dict[str, list[float]]:
@@ -171,7 +179,8 @@ def study(overrides: list[str], seeds: list[int], variants: list[str], plan: Pla
         for future in futures:
             runs.append(future.result())
             r = runs[-1]
-            print(f"{r['variant']} seed {r['seed']}: success per phase {np.round(r['phase_success'], 2).tolist()}")
+            phases = np.round(r["phase_success"], 2).tolist()
+            print(f"{r['variant']} seed {r['seed']}: success per phase {phases}, {r['forgettings']} forgettings")
     return {"overrides": overrides, "plan": dataclasses.asdict(plan), "runs": runs}
 
 
@@ -200,6 +209,13 @@ def report(results: dict[str, Any]) -> tuple[str, dict[str, Figure]]:
             )
     text += markdown_table(
         ["variant", "phase", "mean success", "success at its end", f"iterations to {plan.recovered:g}"], rows
+    )
+    text += "\nTimes the world-model memory forgot, per run:\n\n" + markdown_table(
+        ["variant", *(f"seed {seed}" for seed in seeds)],
+        [
+            [v, *(r["forgettings"] for seed in seeds for r in runs if r["variant"] == v and r["seed"] == seed)]
+            for v in variants
+        ],
     )
     baseline_runs = [r for r in runs if r["variant"] == variants[0]]
     names = list(baseline_runs[0]["baselines"]["intact"])

@@ -66,6 +66,8 @@ class ShortTermMemory:
         self._targets = torch.zeros(capacity, n_outputs, device=device, dtype=dtype)
         self._size = 0
         self._next = 0  # the slot FIFO writes next
+        self._stamps = torch.zeros(capacity, dtype=torch.long, device=device)  # when each slot was written
+        self._added = 0  # pairs added so far
 
     def __len__(self) -> int:
         return self._size
@@ -125,6 +127,8 @@ class ShortTermMemory:
         slots = (self._next + torch.arange(inputs.shape[0], device=inputs.device)) % self.capacity
         self._inputs[slots] = inputs
         self._targets[slots] = targets
+        self._stamps[slots] = self._added + torch.arange(inputs.shape[0], device=slots.device)
+        self._added += inputs.shape[0]
         self._next = (self._next + inputs.shape[0]) % self.capacity
         self._size = min(self.capacity, self._size + inputs.shape[0])
 
@@ -142,6 +146,20 @@ class ShortTermMemory:
             slot = int(((stored - inputs) / scale).square().sum(1).argmin())
         self._inputs[slot] = inputs
         self._targets[slot] = targets
+        self._stamps[slot] = self._added
+        self._added += 1
+
+    def keep_newest(self, n: int) -> None:
+        """Forget every pair but the ``n`` added last (all of them if there are fewer);
+        the kept pairs stay in the order they were added, and a FIFO memory goes on
+        replacing the oldest of them first."""
+        n = min(Integer(low=0).check("ShortTermMemory.keep_newest n", n), self._size)
+        kept = self._stamps[: self._size].argsort(descending=True)[:n].flip(0)
+        self._inputs[:n] = self._inputs[kept].clone()
+        self._targets[:n] = self._targets[kept].clone()
+        self._stamps[:n] = self._stamps[kept].clone()
+        self._size = n
+        self._next = n % self.capacity
 
     def state_dict(self) -> dict[str, Any]:
         return {
@@ -153,6 +171,8 @@ class ShortTermMemory:
             "targets": self._targets.clone(),
             "size": self._size,
             "next": self._next,
+            "stamps": self._stamps.clone(),
+            "added": self._added,
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -163,6 +183,14 @@ class ShortTermMemory:
         self._targets.copy_(state["targets"])
         self._size = int(state["size"])
         self._next = int(state["next"])
+        if "stamps" in state:
+            self._stamps.copy_(state["stamps"])
+            self._added = int(state["added"])
+        else:  # saved before the memory kept them: the FIFO order, oldest at the next slot
+            full = self._size == self.capacity
+            order = (self._next + torch.arange(self._size)) % self.capacity if full else torch.arange(self._size)
+            self._stamps[order.to(self._stamps.device)] = torch.arange(self._size, device=self._stamps.device)
+            self._added = self._size
 
     @classmethod
     def from_state_dict(cls, state: dict[str, Any], device: str | torch.device = "cpu") -> ShortTermMemory:

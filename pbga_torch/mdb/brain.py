@@ -45,6 +45,12 @@ log = logging.getLogger(__name__)
 #: Steps tried per ``steps_per_iteration`` before an iteration gives up on finding a
 #: usable pair (every step a simulator fault or a bad reading).
 MAX_STEP_ATTEMPTS = 10
+#: The surprise is tested once the memory holds this many ``surprise_window`` of pairs.
+SURPRISE_MEMORY_WINDOWS = 5
+#: A world model's memory error counts as at least this (an RMSE of 0.001 on [0, 1]
+#: perceptions) when the surprise is compared with it, so that a perception it predicts
+#: exactly does not make every rounding error a surprise.
+SURPRISE_FLOOR = 1e-6
 
 
 class Strategy:
@@ -179,6 +185,12 @@ class MDB:
         self.bad_readings = 0
         #: collisions lived through (stored as pairs whose satisfaction is 0)
         self.collisions = 0
+        #: ``[n_p]`` squared errors of the world model on the newest pairs, as they came
+        #: (at most ``surprise_window``; see :meth:`remember`)
+        self.surprises: list[torch.Tensor] = []
+        #: times the world-model memory forgot a world that had changed
+        self.forgettings = 0
+        self._surprise_basis: tuple[Callable[[torch.Tensor], torch.Tensor], torch.Tensor] | None = None
 
     def state_dict(self) -> dict[str, Any]:
         """Everything to resume the brain exactly: the three engines (populations, errors,
@@ -196,6 +208,8 @@ class MDB:
             "faults": self.faults,
             "bad_readings": self.bad_readings,
             "collisions": self.collisions,
+            "surprises": [error.clone() for error in self.surprises],
+            "forgettings": self.forgettings,
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -212,6 +226,9 @@ class MDB:
         self.iterations = int(state["iterations"])
         self.faults, self.bad_readings = int(state["faults"]), int(state["bad_readings"])
         self.collisions = int(state["collisions"])
+        self.surprises = [error.to(self.device) for error in state["surprises"]]
+        self.forgettings = int(state["forgettings"])
+        self._surprise_basis = None
 
     @property
     def exploration(self) -> float:
@@ -248,6 +265,16 @@ class MDB:
         satisfaction pair. A simulator fault or a bad reading is counted and warned of,
         and nothing is stored (with ``bad_readings="error"``, a bad reading raises).
 
+        Before a pair is stored, the current world model's squared error on it is kept
+        (:attr:`surprises`). When the median of the last ``surprise_window`` of them
+        exceeds ``surprise_threshold`` times the model's mean squared error over the
+        memory on some perception, the world has changed under the memory: it forgets
+        every pair but those (:attr:`forgettings` counts it), and the world models go on
+        evolving on what the world is now. Persistent surprises, not one odd pair: a
+        collision or a reset is one pair of ten. Only for world models that predict the
+        change (``predict_change``): a model of the perceptions themselves is surprised by
+        a place it has not been as much as by a changed world.
+
         Raises:
             ValueError: on a bad reading with ``MDBConfig.bad_readings="error"``.
         """
@@ -266,11 +293,47 @@ class MDB:
         following = torch.as_tensor(self.body.continued(transition.perception, transition.next_perception))
         if self.config.predict_change:
             following = change_targets(torch.as_tensor(transition.perception), following)
-        self.memory.add(torch.as_tensor(np.concatenate([transition.perception, action])), following)
+        inputs = torch.as_tensor(np.concatenate([transition.perception, action]))
+        self._notice_surprise(inputs, following)
+        self.memory.add(inputs, following)
         self.satisfaction_memory.add(
             torch.as_tensor(np.concatenate([transition.next_perception, action])),
             torch.tensor([transition.satisfaction]),
         )
+
+    def _notice_surprise(self, inputs: torch.Tensor, targets: torch.Tensor) -> None:
+        """Keep the world model's error on a new pair (``inputs [n_p + n_a]``, ``targets
+        [n_p]`` as the memory stores them), and forget a changed world (:meth:`remember`)."""
+        threshold, window = self.config.surprise_threshold, self.config.surprise_window
+        if threshold is None or not self.config.predict_change or self.world_models.errors is None:
+            return
+        if self._surprise_basis is None:  # once per evolution: the model and its memory error
+            model = self.world_models.world_model()
+            with torch.no_grad():
+                reference = (model(self.memory.inputs) - self.memory.targets).square().mean(0)
+            self._surprise_basis = (model, reference)
+        model, reference = self._surprise_basis
+        with torch.no_grad():
+            error = (model(inputs.to(self.memory.inputs)[None]) - targets.to(self.memory.targets)[None]).square()[0]
+        self.surprises = [*self.surprises[1 - window :], error]
+        if len(self.surprises) < window or len(self.memory) < SURPRISE_MEMORY_WINDOWS * window:
+            return
+        ratio = torch.stack(self.surprises).median(0).values / reference.clamp(min=SURPRISE_FLOOR)
+        if bool((ratio > threshold).any()):
+            worst = int(ratio.argmax())
+            log.info(
+                "iteration %d: the world model's median error on the last %d pairs is %.0fx its error over the "
+                "memory (perception %d): the world changed, the world-model memory forgets all other %d pairs",
+                self.iterations + 1,
+                window,
+                float(ratio[worst]),
+                worst,
+                len(self.memory) - (window - 1),
+            )
+            self.memory.keep_newest(window - 1)  # and this pair, stored next
+            self.forgettings += 1
+            self.surprises = []
+            self._surprise_basis = None
 
     def evolve(self) -> Evolution:
         """``generations_per_iteration`` generations of world models and internal models on
@@ -280,6 +343,7 @@ class MDB:
             for _ in range(generations):
                 world = self.world_models.step(self.memory)
                 internal = self.internal_models.step(self.satisfaction_memory)
+            self._surprise_basis = None
             model = self.world_model()
             fitness = self.strategy_fitness(model, self.internal_models.world_model())
             for _ in range(generations):

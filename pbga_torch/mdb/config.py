@@ -5,7 +5,18 @@ from __future__ import annotations
 import enum
 from dataclasses import dataclass
 
-from pbga_torch.core.checks import PROBABILITY, WIDTHS, Flag, Integer, OnBadData, OneOf, Real, check_settings, setting
+from pbga_torch.core.checks import (
+    PROBABILITY,
+    WIDTHS,
+    Flag,
+    Integer,
+    Maybe,
+    OnBadData,
+    OneOf,
+    Real,
+    check_settings,
+    setting,
+)
 from pbga_torch.core.memory import MemoryPolicy
 
 
@@ -35,6 +46,20 @@ class MDBConfig:
         memory_capacity: action-perception pairs kept in the short-term memory (>= 1);
             the satisfaction memory keeps as many.
         memory_policy: what a new pair replaces in a full memory, ``"fifo"`` or ``"diverse"``.
+        surprise_threshold: forget a world that changed under the memory: when, on some
+            perception, the median squared error of the current world model over the last
+            ``surprise_window`` new pairs exceeds this many times its mean squared error
+            over the memory, the world-model memory keeps those pairs only
+            (:meth:`MDB.remember`); None never forgets. Only with ``predict_change``:
+            models of the perceptions themselves are surprised by new places too (with
+            them, 4 of 5 steady obstacle runs forgot and did worse, 0.00-0.38 success
+            against 0.14-0.60). At 10, no steady run of the default tasks forgets (26
+            runs; the ratio stayed below 6.3 in the 6 traced), and with Hermes's steering
+            mirrored mid-run every run forgets at the switch and keeps 0.97 success
+            against 0.41 without (``benchmarks/world_change.py``, docs/studies.md
+            section 6).
+        surprise_window: the new pairs that :attr:`surprise_threshold` compares (>= 2);
+            it is tested only once the memory holds 5 windows of pairs.
         horizon: steps a candidate strategy is rolled forward in the world model (>= 1).
         start_perceptions: remembered perceptions each candidate starts from (>= 1).
         scorer: what scores the predicted perceptions: ``"satisfaction"`` (the robot's
@@ -67,6 +92,8 @@ class MDBConfig:
     predict_change: bool = setting(True, Flag())
     memory_capacity: int = setting(200, Integer(low=1))
     memory_policy: MemoryPolicy = setting(MemoryPolicy.fifo, OneOf(MemoryPolicy))
+    surprise_threshold: float | None = setting(10.0, Maybe(Real(1.0, low_open=True)))
+    surprise_window: int = setting(10, Integer(low=2))
     horizon: int = setting(16, Integer(low=1))
     start_perceptions: int = setting(16, Integer(low=1))
     scorer: Scorer = setting(Scorer.satisfaction, OneOf(Scorer))

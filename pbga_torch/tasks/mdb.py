@@ -527,6 +527,7 @@ def _log_iteration(logger: TensorBoardLogger, brain: MDB, iteration: Iteration) 
             "reliability/simulator_faults": brain.faults,
             "reliability/bad_readings": brain.bad_readings,
             "mdb/collisions": brain.collisions,
+            "mdb/forgettings": brain.forgettings,
             "mdb/successes": sum(t.success for t in iteration.transitions),
             "time/iteration_wall_s": iteration.wall_time,
             "time/evolution_wall_s": iteration.evolution_time,
@@ -671,6 +672,8 @@ def _summary(
             # what the strategy's rollouts promised, less what its evaluation achieved
             "satisfaction_gap_last": last.predicted_satisfaction - evaluations[-1].satisfaction,
             "training_collisions": brain.collisions,
+            # times the world-model memory forgot a world that had changed (MDBConfig.surprise_threshold)
+            "memory_forgettings": brain.forgettings,
             **{f"{name}_success": b.success for name, b in state.baselines.items() if b.success is not None},
             **{f"{name}_satisfaction": b.satisfaction for name, b in state.baselines.items()},
         },

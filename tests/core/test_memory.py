@@ -145,3 +145,45 @@ def test_state_dict_round_trip(policy):
     memory.add(x, y)
     restored.add(x, y)
     assert_same(restored.state_dict(), memory.state_dict())
+
+
+def rows(tensor: torch.Tensor) -> list[tuple[float, ...]]:
+    return [tuple(r) for r in tensor.tolist()]
+
+
+def test_keep_newest_keeps_the_last_pairs_in_order_and_fifo_goes_on_from_them():
+    memory = pb.ShortTermMemory(capacity=5, n_inputs=3, n_outputs=2, policy="fifo")
+    x, y = pairs(12)
+    memory.add(x[:8], y[:8])  # the ring wrapped: slots hold pairs 5, 6, 7, 3, 4
+    memory.keep_newest(3)
+    assert rows(memory.inputs) == rows(x[5:8]) and rows(memory.targets) == rows(y[5:8])
+    memory.add(x[8:11], y[8:11])  # room for two, then the oldest kept (5) goes
+    assert len(memory) == 5 and sorted(rows(memory.inputs)) == sorted(rows(x[6:11]))
+    memory.keep_newest(10)  # more than it holds: all of them
+    assert len(memory) == 5
+    memory.keep_newest(0)
+    assert len(memory) == 0
+    with pytest.raises(ValueError, match="keep_newest n must be an integer >= 0"):
+        memory.keep_newest(-1)
+
+
+def test_keep_newest_in_a_diverse_memory_keeps_the_pairs_written_last():
+    memory = pb.ShortTermMemory(capacity=3, n_inputs=3, n_outputs=2, policy="diverse")
+    x, y = pairs(3)
+    memory.add(x, y)
+    memory.add(x[0], y[1])  # the same situation as pair 0: it is rewritten, the newest now
+    memory.keep_newest(2)
+    assert rows(memory.inputs) == rows(torch.stack([x[2], x[0]]))
+    assert rows(memory.targets) == rows(torch.stack([y[2], y[1]]))
+
+
+def test_a_memory_saved_without_ages_loads_them_in_fifo_order():
+    memory = pb.ShortTermMemory(capacity=4, n_inputs=3, n_outputs=2)
+    x, y = pairs(6)
+    memory.add(x, y)
+    state = memory.state_dict()
+    del state["stamps"], state["added"]
+    restored = pb.ShortTermMemory.from_state_dict(state)
+    restored.keep_newest(2)
+    memory.keep_newest(2)
+    assert rows(restored.inputs) == rows(memory.inputs) == rows(x[4:])

@@ -219,6 +219,8 @@ def test_predicted_satisfaction_reads_the_action_back_where_the_body_says():
         ("scorer", "oracle", "MDBConfig.scorer must be one of"),
         ("memory_policy", "lifo", "MDBConfig.memory_policy must be one of"),
         ("hidden", (8, 0), "MDBConfig.hidden[1] must be an integer >= 1, got 0"),
+        ("surprise_threshold", 0.5, "MDBConfig.surprise_threshold must be a number > 1 or null, got 0.5"),
+        ("surprise_window", 1, "MDBConfig.surprise_window must be an integer >= 2"),
     ],
 )
 def test_config_errors_name_the_setting(setting, value, message):
@@ -283,3 +285,59 @@ def test_a_short_run_on_each_robot(env_id, body, obs_dim):
     result = evaluate(greedy_policy(brain), gym.make(env_id), body, episodes=2, max_steps=3, seed=0)
     assert result.steps <= 3 and result.episodes == 2 and 0.0 <= result.satisfaction <= 1.0
     assert (result.success is None) == (body.success is None)
+
+
+def mirrored_pair(position: float, unit: float) -> Transition:
+    """A period of the line robot with its motor wired the other way round."""
+    following = float(np.clip(position - 0.08 * (2 * unit - 1), 0.0, 1.0))
+    return Transition(
+        np.array([position], np.float32),
+        np.array([unit]),
+        np.array([following], np.float32),
+        float(line_satisfaction(np.array([following]))),
+        False,
+        False,
+    )
+
+
+@pytest.mark.parametrize(
+    "threshold, predict_change", [(10.0, True), (None, True), (10.0, False)], ids=["on", "off", "absolute models"]
+)
+def test_a_world_that_changed_under_the_memory_is_forgotten(threshold, predict_change):
+    brain, robot = line_brain(memory_capacity=60, surprise_threshold=threshold, predict_change=predict_change)
+    for _ in range(70):
+        brain.iterate(robot)
+    assert brain.forgettings == 0 and len(brain.memory) == 60  # a stable world is kept
+    rng = np.random.default_rng(0)
+    mirrored = [mirrored_pair(rng.uniform(0.3, 0.7), float(rng.integers(0, 2))) for _ in range(6)]
+    for pair in mirrored[:5]:  # five surprises of ten are not the median yet
+        brain.remember(pair)
+    assert brain.forgettings == 0 and len(brain.memory) == 60
+    brain.remember(mirrored[5])
+    if threshold is None or not predict_change:
+        assert brain.forgettings == 0 and len(brain.memory) == 60
+        return
+    assert brain.forgettings == 1 and brain.surprises == []
+    assert len(brain.memory) == brain.config.surprise_window  # the window's pairs only
+    assert brain.memory.inputs[-6:, 0].tolist() == pytest.approx([p.perception[0] for p in mirrored])
+    state = brain.state_dict()
+    assert state["forgettings"] == 1
+    for _ in range(3):  # it learns on, and the memory fills again
+        brain.iterate(robot)
+    assert len(brain.memory) == brain.config.surprise_window + 3 and brain.forgettings == 1
+
+
+def test_the_surprises_are_saved_with_the_brain():
+    brain, robot = line_brain(memory_capacity=60)
+    for _ in range(12):
+        brain.iterate(robot)
+    restored, _ = line_brain(memory_capacity=60)
+    restored.load_state_dict(brain.state_dict())
+    assert len(restored.surprises) == brain.config.surprise_window
+    assert all(torch.equal(a, b) for a, b in zip(restored.surprises, brain.surprises))
+    again = Robot(LineRobot(), LINE_BODY, seed=5)
+    other = Robot(LineRobot(), LINE_BODY, seed=5)
+    for _ in range(3):
+        brain.iterate(again)
+        restored.iterate(other)
+    assert all(torch.equal(a, b) for a, b in zip(restored.surprises, brain.surprises))
