@@ -144,13 +144,16 @@ def run(overrides: list[str], variant: str, plan: Plan) -> dict[str, Any]:
 
     policies = baseline_policies(body.n_actions, settings.robot.straight, settings.robot.hand_controller, seed)
     baselines = {world: {n: success(p, world == "mirrored") for n, p in policies.items()} for world in WORLDS}
-    curve = []
+    curve, forgotten_at = [], []
     while brain.iterations < plan.iterations:
         train.mirrored = plan.mirrored(brain.iterations)
+        forgettings = brain.forgettings
         brain.iterate(robot)
+        if brain.forgettings > forgettings:
+            forgotten_at.append(brain.iterations)
         if brain.iterations % plan.every == 0:
             curve.append((brain.iterations, success(greedy_policy(brain), plan.mirrored(brain.iterations - 1))))
-    measured = {"baselines": baselines, "curve": curve, "forgettings": brain.forgettings}
+    measured = {"baselines": baselines, "curve": curve, "forgettings": brain.forgettings, "forgotten_at": forgotten_at}
     return {"variant": variant, "seed": seed, **measured, **metrics(curve, plan)}
 
 

@@ -89,6 +89,7 @@ def test_the_study_writes_its_table_and_figure(tmp_path):
     ]
     assert all([i for i, _ in r["curve"]] == [2, 4, 6] and len(r["phase_success"]) == 3 for r in runs)
     assert set(runs[0]["baselines"]) == {"intact", "mirrored"}
+    assert all(len(r["forgotten_at"]) == r["forgettings"] for r in runs)
     assert "| pbga | mirrored |" in (tmp_path / "world_change.md").read_text()
 
 
