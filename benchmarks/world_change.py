@@ -241,7 +241,8 @@ def figure(runs: list[dict[str, Any]], variants: list[str], plan: Plan) -> Figur
         mean = np.array([m for m, _ in stats])
         half = np.nan_to_num(np.array([h for _, h in stats]))
         (line,) = ax.plot(iterations, mean, marker="o", markersize=3, label=f"MDB, {variant}")
-        ax.fill_between(iterations, mean - half, mean + half, color=line.get_color(), alpha=0.15)
+        low, high = np.clip(mean - half, 0.0, 1.0), np.clip(mean + half, 0.0, 1.0)  # success lies in [0, 1]
+        ax.fill_between(iterations, low, high, color=line.get_color(), alpha=0.15)
     hand = {w: np.mean([r["baselines"][w]["hand_controller"] for r in runs]) for w in WORLDS}
     for (low, high), world in zip(
         [(0, plan.change_at), (plan.change_at, plan.return_at), (plan.return_at, plan.iterations)],
