@@ -191,6 +191,8 @@ class MDB:
         #: times the world-model memory forgot a world that had changed
         self.forgettings = 0
         self._surprise_basis: tuple[Callable[[torch.Tensor], torch.Tensor], torch.Tensor] | None = None
+        #: the world model of the last evolution (None after a load: assembled again)
+        self._current_model: WorldModel | ChangeModel | None = None
 
     def state_dict(self) -> dict[str, Any]:
         """Everything to resume the brain exactly: the three engines (populations, errors,
@@ -228,7 +230,7 @@ class MDB:
         self.collisions = int(state["collisions"])
         self.surprises = [error.to(self.device) for error in state["surprises"]]
         self.forgettings = int(state["forgettings"])
-        self._surprise_basis = None
+        self._surprise_basis, self._current_model = None, None
 
     @property
     def exploration(self) -> float:
@@ -308,7 +310,8 @@ class MDB:
         if threshold is None or not self.config.predict_change or self.world_models.errors is None:
             return
         if self._surprise_basis is None:  # once per evolution: the model and its memory error
-            model = self.world_models.world_model()
+            current = self._current_model if self._current_model is not None else self.world_model()
+            model = current.model  # the network of the changes, in the memory's terms
             with torch.no_grad():
                 reference = (model(self.memory.inputs) - self.memory.targets).square().mean(0)
             self._surprise_basis = (model, reference)
@@ -343,8 +346,8 @@ class MDB:
             for _ in range(generations):
                 world = self.world_models.step(self.memory)
                 internal = self.internal_models.step(self.satisfaction_memory)
-            self._surprise_basis = None
             model = self.world_model()
+            self._surprise_basis, self._current_model = None, model
             fitness = self.strategy_fitness(model, self.internal_models.world_model())
             for _ in range(generations):
                 strategy = self.strategies.step(fitness)
