@@ -53,11 +53,11 @@ class MDBConfig:
             (:meth:`MDB.remember`); None never forgets. Only with ``predict_change``:
             models of the perceptions themselves are surprised by new places too (with
             them, 4 of 5 steady obstacle runs forgot and did worse, 0.00-0.38 success
-            against 0.14-0.60). At 10, no steady run of the default tasks forgets (26
-            runs; the ratio stayed below 6.3 in the 6 traced), and with Hermes's steering
-            mirrored mid-run every run forgets at the switch and keeps 0.97 success
-            against 0.41 without (``benchmarks/world_change.py``, docs/studies.md
-            section 6).
+            against 0.26-0.60). At 10, no steady run of the default tasks forgets (13
+            runs, the three robots; the ratio stayed below 6.3 in the 8 traced), and with
+            Hermes's steering mirrored mid-run every run forgets at the switch and keeps
+            0.97 success against 0.41 without (``benchmarks/world_change.py``,
+            docs/studies.md section 6).
         surprise_window: the new pairs that :attr:`surprise_threshold` compares (>= 2);
             it is tested only once the memory holds 5 windows of pairs.
         horizon: steps a candidate strategy is rolled forward in the world model (>= 1).
