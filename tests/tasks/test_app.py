@@ -205,6 +205,7 @@ def test_the_readme_main_command_writes_models_summary_figures_and_events(tmp_pa
     }
     assert [e["iteration"] for e in summary["evaluations"]] == [1, 3]
     assert summary["reliability"] == {"simulator_faults": 0, "bad_readings": 0}
+    assert summary["task"]["memory_forgettings"] == 0  # 3 iterations: too few pairs to test the surprise
     timing = summary["timing"]
     assert timing["real_time_factor"] > 0
     # the whole task, evaluations included, is slower than its iterations alone
@@ -244,6 +245,7 @@ def test_the_readme_main_command_writes_models_summary_figures_and_events(tmp_pa
         "task/satisfaction_gap",
         "baseline/hand_controller/success",
         "mdb/collisions",
+        "mdb/forgettings",
         "time/real_time_factor",
         "summary/task/success_last",
     } <= set(scalars)
