@@ -42,13 +42,13 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 import torch
 from matplotlib.figure import Figure
 
 from benchmarks.study_report import ci_cell, markdown_table, mean_ci, parse_study_args, publish, study_parser
 from pbga_torch.baselines import fixed_topology_config
+from pbga_torch.envs.changes import STEERING, MirroredSteering
 from pbga_torch.mdb import MDB, Robot, baseline_policies, evaluate, greedy_policy
 from pbga_torch.tasks import mdb as task
 from pbga_torch.tasks.app import compose_config
@@ -66,30 +66,6 @@ VARIANTS: dict[str, Callable[[Any, Any], tuple[Any, Any]]] = {
 }
 WORLDS = ("intact", "mirrored")
 PHASES = ("before the change", "mirrored", "restored")
-
-
-class MirroredSteering(gym.ActionWrapper):
-    """Negates action ``index`` (the steering: Hermes's turn, Pioneer's angular speed)
-    while :attr:`mirrored` is set; the robot's episode goes on through the change.
-
-    Args:
-        env: the robot's environment, actions in [-1, 1].
-        index: the action entry that steers.
-    """
-
-    def __init__(self, env: gym.Env, index: int) -> None:
-        super().__init__(env)
-        self.index = index
-        #: the steering is mirrored now
-        self.mirrored = False
-
-    def action(self, action: np.ndarray) -> np.ndarray:
-        """``action [n_actions]`` as the motors receive it."""
-        if not self.mirrored:
-            return action
-        mirrored = np.array(action, dtype=np.float64)
-        mirrored[self.index] = -mirrored[self.index]
-        return mirrored
 
 
 @dataclass(frozen=True)
@@ -130,8 +106,8 @@ def run(overrides: list[str], variant: str, plan: Plan) -> dict[str, Any]:
     settings = task.settings(compose_config(["logger=none", *overrides]))
     pbga, mdb = VARIANTS[variant](settings.pbga, settings.mdb)
     seed, episodes, steps = settings.run.seed, mdb.evaluation_episodes, mdb.evaluation_steps
-    train = MirroredSteering(settings.robot.make_env(), -1)
-    played = MirroredSteering(settings.robot.make_env(), -1)
+    train = MirroredSteering(settings.robot.make_env(), STEERING)
+    played = MirroredSteering(settings.robot.make_env(), STEERING)
     body = settings.robot.body(train)
     brain = MDB(body, int(np.prod(train.observation_space.shape)), mdb, pbga, seed)
     robot = Robot(train, body, seed)

@@ -32,3 +32,6 @@ straight: [0.0]
 hand_controller:
   _target_: pbga_torch.envs.hermes.hand_controller
   _partial_: true
+# Iterations after which the steering switches between intact and mirrored (it turns right
+# when it means left; pbga_torch.envs.changes), e.g. [200, 400]; empty: never.
+mirrored_steering: []

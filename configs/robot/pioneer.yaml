@@ -30,3 +30,6 @@ hand_controller:
   _partial_: true
   wall_distance: ${robot.env_kwargs.wall_distance}
   side: ${robot.env_kwargs.follow_side}
+# Iterations after which the steering switches between intact and mirrored (it turns right
+# when it means left; pbga_torch.envs.changes), e.g. [200, 400]; empty: never.
+mirrored_steering: []

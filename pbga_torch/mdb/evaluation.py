@@ -439,6 +439,27 @@ class Controller:
         return action_to_unit(self.controller(observation))
 
 
+@dataclass(frozen=True)
+class MirroredPolicy:
+    """``policy`` played on a robot whose steering is mirrored: its unit action ``u`` on
+    entry ``index`` reaches the motors as ``1 - u`` (the action negated), as through
+    :class:`~pbga_torch.envs.changes.MirroredSteering`, so an evaluation of it on the
+    intact environment is the evaluation of ``policy`` on the mirrored one."""
+
+    policy: PolicyFactory
+    index: int
+
+    def __call__(self, episode: int) -> Policy:
+        act = self.policy(episode)
+
+        def mirrored(observation: np.ndarray) -> np.ndarray:
+            unit = np.array(act(observation), dtype=np.float64)
+            unit[self.index] = 1.0 - unit[self.index]
+            return unit
+
+        return mirrored
+
+
 def baseline_policies(
     n_actions: int, straight: Sequence[float], hand_controller: Callable[[np.ndarray], np.ndarray], seed: int
 ) -> dict[str, PolicyFactory]:

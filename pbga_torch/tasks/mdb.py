@@ -23,9 +23,10 @@ import torch
 from hydra.utils import get_object, instantiate
 from omegaconf import DictConfig, OmegaConf
 
-from pbga_torch.core.checks import Each, Maybe, Real, Text, check_settings, setting
+from pbga_torch.core.checks import Each, Integer, Maybe, Real, Text, check_settings, setting
 from pbga_torch.core.config import PBGAConfig
 from pbga_torch.core.world_model import ChangeModel, WorldModel
+from pbga_torch.envs.changes import STEERING, MirroredSteering
 from pbga_torch.mdb import (
     MDB,
     Body,
@@ -39,7 +40,14 @@ from pbga_torch.mdb import (
     greedy_policy,
     trace,
 )
-from pbga_torch.mdb.evaluation import EpisodePath, EpisodeWorkers, PendingEvaluation, PolicyFactory, record_paths
+from pbga_torch.mdb.evaluation import (
+    EpisodePath,
+    EpisodeWorkers,
+    MirroredPolicy,
+    PendingEvaluation,
+    PolicyFactory,
+    record_paths,
+)
 from pbga_torch.tasks.checkpoints import CheckpointConfig, deferred_interruptions, save_checkpoint, settings_record
 from pbga_torch.tasks.settings import ConfigError, RunConfig, checked, flush_denormals, run_config
 from pbga_torch.tasks.summary import numbers
@@ -92,6 +100,11 @@ class RobotConfig:
             turning).
         hand_controller: the ``hand_controller`` baseline, ``observation -> action`` in
             [-1, 1]: a callable, or a Hydra node that instantiates to one.
+        mirrored_steering: iterations after which the robot's steering switches between
+            intact and mirrored (:class:`~pbga_torch.envs.changes.MirroredSteering`: it
+            turns right when it means left), increasing: ``[200, 400]`` mirrors it for
+            iterations 201-400. The brain is told nothing; each evaluation plays the world
+            of its iteration, and the baselines play both. Empty: never.
     """
 
     name: str = setting(rule=Text())
@@ -106,9 +119,12 @@ class RobotConfig:
     success_share: float | None = setting(None, Maybe(Real(0.0, 1.0, low_open=True)))
     circular: str | None = None
     hand_controller: Any = None
+    mirrored_steering: list[int] = setting(factory=list, rule=Each(Integer(low=1), min_length=0))
 
     def __post_init__(self) -> None:
         check_settings(self)
+        if any(a >= b for a, b in zip(self.mirrored_steering, self.mirrored_steering[1:])):
+            raise ValueError(f"RobotConfig.mirrored_steering must be increasing, got {list(self.mirrored_steering)}")
         for name in ("satisfaction", "hand_controller"):
             if isinstance(getattr(self, name), Mapping):
                 try:
@@ -138,6 +154,16 @@ class RobotConfig:
     @property
     def perception_indices(self) -> tuple[int, ...]:
         return _indices("perception", self.perception)
+
+    def steering_mirrored(self, done: int) -> bool:
+        """The steering is mirrored in the iteration after ``done`` iterations."""
+        return sum(switch <= done for switch in self.mirrored_steering) % 2 == 1
+
+    def mirrored_spans(self, iterations: int) -> list[tuple[int, int]]:
+        """The (after iteration, until iteration) spans of a run of ``iterations`` in which
+        the steering is mirrored, e.g. ``[(200, 400)]`` for ``[200, 400]``."""
+        switches = [s for s in self.mirrored_steering if s < iterations] + [iterations]
+        return list(zip(switches[0:-1:2], switches[1::2]))
 
     def env_factory(self) -> functools.partial[gym.Env]:
         """A picklable ``() -> environment`` for worker processes (without
@@ -240,7 +266,7 @@ def _run(
     """:func:`run`, with its evaluations played by ``workers`` (None: in this process),
     started at ``time.perf_counter()`` ``started``."""
     robot_config, config, seed = settings.robot, settings.mdb, settings.run.seed
-    env = robot_config.make_env()
+    env = MirroredSteering(robot_config.make_env(), STEERING)  # mirrored as robot.mirrored_steering says
     local_env = robot_config.make_env()  # the evaluation episodes' paths and the final trace
     body = robot_config.body(env)
     brain = MDB(body, int(np.prod(env.observation_space.shape)), config, settings.pbga, seed, settings.run.device)
@@ -272,6 +298,8 @@ def _run(
     evaluations.restart(state.unfinished)
     if checkpoint is None:
         policies = baseline_policies(body.n_actions, robot_config.straight, robot_config.hand_controller, seed)
+        if robot_config.mirrored_steering:
+            policies |= {f"{name}_mirrored": MirroredPolicy(p, STEERING) for name, p in policies.items()}
         evaluations.baselines(policies)
         state.paths["hand_controller"] = record_paths(
             policies["hand_controller"], local_env, body, PATH_EPISODES, config.evaluation_steps, _evaluation_seed(seed)
@@ -291,6 +319,7 @@ def _run(
     ):
         progress.resume_at(brain.iterations)
         while brain.iterations < config.iterations:
+            env.mirrored = robot_config.steering_mirrored(brain.iterations)
             _iterate(brain, robot, evaluations, state, logger, settings)
             evaluations.collect(wait=False)
             due = brain.iterations % settings.checkpoint.every == 0 or brain.iterations == config.iterations
@@ -299,9 +328,9 @@ def _run(
             progress.update(_status(state.records[-1], state.evaluations[-1] if state.evaluations else None))
             if stop.requested:
                 raise KeyboardInterrupt(f"stopped by signal {stop.requested} after iteration {brain.iterations}")
-    final = trace(
-        brain, Robot(local_env, body, _evaluation_seed(seed) + config.evaluation_episodes), config.trace_steps
-    )
+    traced = MirroredSteering(local_env, STEERING)  # the world of the last iteration
+    traced.mirrored = robot_config.steering_mirrored(config.iterations - 1)
+    final = trace(brain, Robot(traced, body, _evaluation_seed(seed) + config.evaluation_episodes), config.trace_steps)
     model = brain.world_model()
     files = _save_models(output_dir, brain, model)  # while the last evaluation is played
     evaluations.collect(wait=True)
@@ -390,10 +419,13 @@ def _iterate(
         state.modules = described
         logger.text("world_model/modules", "\n\n".join(described), step)
     if step == 1 or step % config.evaluation_every == 0 or step == config.iterations:
-        evaluations.evaluate(brain, step, iteration.evolution.predicted_satisfaction)
+        policy: PolicyFactory = greedy_policy(brain)
+        if settings.robot.steering_mirrored(step - 1):  # the world of its iteration
+            policy = MirroredPolicy(policy, STEERING)
+        evaluations.evaluate(policy, step, iteration.evolution.predicted_satisfaction)
         if step == 1 or step == config.iterations:
             state.paths[f"MDB after iteration {step}"] = record_paths(
-                greedy_policy(brain),
+                policy,
                 evaluations.local_env,
                 brain.body,
                 PATH_EPISODES,
@@ -448,10 +480,11 @@ class Evaluations:
         """Start the baselines (``state.baselines`` once collected)."""
         self.restart([Unfinished(name, None, float("nan"), policy) for name, policy in policies.items()])
 
-    def evaluate(self, brain: MDB, iteration: int, predicted: float) -> None:
-        """Start the evaluation of the brain's current strategy after ``iteration``,
-        which was predicted to reach satisfaction ``predicted``."""
-        self.restart([Unfinished(None, iteration, predicted, greedy_policy(brain))])
+    def evaluate(self, policy: PolicyFactory, iteration: int, predicted: float) -> None:
+        """Start the evaluation of ``policy``, the brain's strategy after ``iteration``
+        (:func:`~pbga_torch.mdb.greedy_policy`), which was predicted to reach
+        satisfaction ``predicted``."""
+        self.restart([Unfinished(None, iteration, predicted, policy)])
 
     def restart(self, started: list[Unfinished]) -> None:
         """Start these evaluations (in this order, after those under way)."""
@@ -609,6 +642,8 @@ def _write_figures(
             if state.evaluations[0].success is not None or measure != "success"
         },
         f"{robot.name}: evaluations on {state.evaluations[0].episodes} fixed episodes (95% intervals)",
+        robot.mirrored_spans(records[-1].index),
+        "steering mirrored",
     )
     arena = evaluation_env.unwrapped.sim
     drawn["paths"] = figures.paths(
@@ -655,6 +690,7 @@ def _summary(
             "iterations": brain.iterations,
             "memory_size": len(brain.memory),
             "threads": settings.run.threads,
+            "mirrored_steering": list(settings.robot.mirrored_steering),
         },
         "timing": {
             "iteration_wall_s_mean": float(walls.mean()),

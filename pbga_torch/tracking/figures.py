@@ -125,6 +125,8 @@ def evaluations(
     iterations: Sequence[int],
     panels: dict[str, tuple[Sequence[float], Sequence[tuple[float, float]], dict[str, float]]],
     title: str,
+    shaded: Sequence[tuple[float, float]] = (),
+    shaded_label: str = "",
 ) -> Figure:
     """The MDB's evaluations over iterations with their 95% intervals, and each baseline
     as a horizontal line on the same episodes; one panel per measure.
@@ -134,6 +136,8 @@ def evaluations(
         panels: measure name -> (``[E]`` values, ``[E]`` (low, high) intervals,
             baseline name -> its value).
         title: the figure's title.
+        shaded: (first, last) iterations to shade, e.g. where the robot's steering was
+            mirrored, under ``shaded_label``.
     """
     figure = _figure((8, 2.6 * len(panels) + 0.6))
     axes_list = np.atleast_1d(figure.subplots(len(panels), 1, sharex=True))
@@ -144,6 +148,8 @@ def evaluations(
         axes.plot(x, np.asarray(values, dtype=float), color="tab:blue", marker="o", markersize=3, label="MDB")
         for k, (baseline, value) in enumerate(baselines.items()):
             axes.axhline(value, color=f"C{k + 1}", linestyle="--", linewidth=1.0, label=baseline)
+        for k, (first, last) in enumerate(shaded):
+            axes.axvspan(first, last, color="grey", alpha=0.12, linewidth=0, label=None if k else shaded_label)
         axes.set_ylabel(name)
         axes.set_ylim(-0.02, 1.02)
     axes_list[0].legend(fontsize="small", loc="center left", bbox_to_anchor=(1.0, 0.5))

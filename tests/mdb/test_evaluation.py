@@ -14,6 +14,7 @@ import torch
 
 import pbga_torch as pb
 from pbga_torch.envs import hermes, pioneer
+from pbga_torch.envs.changes import STEERING, MirroredSteering
 from pbga_torch.envs.hermes import HermesEnv
 from pbga_torch.envs.pioneer import PioneerEnv
 from pbga_torch.mdb import Body, Strategy, action_to_unit
@@ -23,6 +24,7 @@ from pbga_torch.mdb.evaluation import (
     EpisodeWorkers,
     Evaluation,
     GreedyPolicy,
+    MirroredPolicy,
     baseline_policies,
     bootstrap_interval,
     evaluate,
@@ -189,6 +191,19 @@ def test_the_inverted_hand_controller_does_worse(ten_episodes):
         1_000_000,
     )
     assert inverted.success <= results["hand_controller"].success - 0.5
+
+
+@pytest.mark.parametrize("robot", ["hermes", "pioneer"])
+def test_a_mirrored_policy_plays_as_the_policy_on_a_mirrored_robot(robot):
+    make_env, body, _, controller = ROBOTS[robot]
+    hand = baseline_policies(body.n_actions, [0.0] * body.n_actions, controller, seed=0)["hand_controller"]
+    mirrored_env = MirroredSteering(make_env(), STEERING)
+    mirrored_env.mirrored = True
+    on_the_mirrored_robot = evaluate(hand, mirrored_env, body, 4, 40, 1_000_000)
+    assert evaluate(MirroredPolicy(hand, STEERING), make_env(), body, 4, 40, 1_000_000) == on_the_mirrored_robot
+    # and it is another robot: the hand controller's success or satisfaction differs
+    intact = evaluate(hand, make_env(), body, 4, 40, 1_000_000)
+    assert intact.satisfaction > on_the_mirrored_robot.satisfaction + 0.1
 
 
 @pytest.mark.slow

@@ -106,6 +106,8 @@ def test_the_robots_functions_are_plain_partials_called_without_hydra():
         ("robot.perception=pbga_torch.envs.hermes.NOWHERE", r"robot\.perception must be a dotted path"),
         ("robot.env=Nowhere-v0", r"robot\.env must be a registered gymnasium id"),
         ("robot.circular=pbga_torch.envs.hermes.NOWHERE", r"robot\.circular must be a dotted path"),
+        ("robot.mirrored_steering=[4,2]", r"robot\.mirrored_steering must be increasing, got \[4, 2\]"),
+        ("robot.mirrored_steering=[0]", r"robot\.mirrored_steering\[0\] must be an integer >= 1, got 0"),
     ],
 )
 def test_a_bad_value_stops_with_an_error_naming_the_key(override, message):
@@ -202,6 +204,7 @@ def test_the_readme_main_command_writes_models_summary_figures_and_events(tmp_pa
         "iterations": 3,
         "memory_size": 3,
         "threads": 1,
+        "mirrored_steering": [],
     }
     assert [e["iteration"] for e in summary["evaluations"]] == [1, 3]
     assert summary["reliability"] == {"simulator_faults": 0, "bad_readings": 0}
@@ -360,3 +363,10 @@ def test_a_two_job_sweep(tmp_path, launcher):
         hparams = read_events(tmp_path / job / "tensorboard").PluginTagToContent("hparams")
         assert "_hparams_/session_start_info" in hparams
     assert {"joblib": "Joblib", "submitit_local": "LocalLauncher"}[launcher] in (tmp_path / "multirun.yaml").read_text()
+
+
+def test_the_mirrored_steering_schedule_switches_after_its_iterations():
+    robot = task_module(composed()).settings(composed("robot.mirrored_steering=[2,4,7]")).robot
+    assert [robot.steering_mirrored(done) for done in range(9)] == [False] * 2 + [True] * 2 + [False] * 3 + [True] * 2
+    assert robot.mirrored_spans(9) == [(2, 4), (7, 9)]
+    assert robot.mirrored_spans(6) == [(2, 4)]  # the switch after 7 is past the run

@@ -116,6 +116,40 @@ def test_evaluations_under_way_at_a_checkpoint_are_played_again_on_resume(tmp_pa
     assert digest(tmp_path) == uninterrupted
 
 
+def test_a_robot_whose_steering_is_mirrored_mid_run_resumes_in_the_world_of_its_iteration(tmp_path, monkeypatch):
+    """The steering is mirrored after iteration 3 and restored after 6; a run stopped at 5
+    resumes mirrored, and ends as the uninterrupted one. The baselines play both worlds."""
+    overrides = [*EVERY_THIRD, "robot=hermes_paper", "robot.mirrored_steering=[3,6]"]
+    whole = tmp_path / "whole"
+    whole.mkdir()
+    run_in_process(whole, overrides)
+    summary = json.loads((whole / "summary.json").read_text())
+    assert summary["run"]["mirrored_steering"] == [3, 6]
+    assert set(summary["baselines"]) == {
+        *("random", "straight", "hand_controller"),
+        *("random_mirrored", "straight_mirrored", "hand_controller_mirrored"),
+    }
+    intact = tmp_path / "intact"
+    intact.mkdir()
+    run_in_process(intact, [*EVERY_THIRD, "robot=hermes_paper"])
+    assert digest(intact)["mdb.pt"] != digest(whole)["mdb.pt"]  # the mirrored iterations learnt another world
+    real_evolve = MDB.evolve
+
+    def interrupted(brain):
+        if brain.iterations == 4:
+            os.kill(os.getpid(), signal.SIGINT)
+        return real_evolve(brain)
+
+    resumed = tmp_path / "resumed"
+    resumed.mkdir()
+    monkeypatch.setattr(MDB, "evolve", interrupted)
+    with pytest.raises(KeyboardInterrupt, match="after iteration 5"):
+        run_in_process(resumed, overrides)
+    monkeypatch.setattr(MDB, "evolve", real_evolve)
+    run_in_process(resumed, overrides, load_latest(resumed))
+    assert digest(resumed) == digest(whole)
+
+
 def test_evaluations_played_in_this_process_give_the_run_played_by_worker_processes(tmp_path, uninterrupted):
     """The default run plays its evaluations in two worker processes while it learns."""
     run_in_process(tmp_path, [*SHORT, "mdb.evaluation_workers=0"])
