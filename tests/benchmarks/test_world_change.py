@@ -1,37 +1,16 @@
-"""The world-change study (benchmarks/world_change.py): the mirrored steering, the
-schedule, the phase measures and what a run returns."""
+"""The world-change study (benchmarks/world_change.py): the hand controller on a mirrored
+robot, the schedule, the phase measures and what a run returns."""
 
 from __future__ import annotations
 
 import json
 
-import numpy as np
 import pytest
 
 from benchmarks import world_change
-from pbga_torch.envs.hermes import HermesEnv
 from pbga_torch.mdb.evaluation import Controller, evaluate
 from pbga_torch.tasks import mdb as task
 from pbga_torch.tasks.app import compose_config
-
-
-def yaw_change(env: world_change.MirroredSteering, turn: float, steps: int = 4) -> float:
-    env.reset(seed=0, options={"pose": (0.0, 0.0, 0.0), "objective": (1.0, 1.0)})
-    start = env.unwrapped.sim.pose()[2]
-    for _ in range(steps):
-        env.step(np.array([turn]))
-    return float(np.angle(np.exp(1j * (env.unwrapped.sim.pose()[2] - start))))
-
-
-def test_mirrored_steering_turns_the_other_way_only_while_set():
-    env = world_change.MirroredSteering(HermesEnv(obstacles=False), 0)
-    assert yaw_change(env, 1.0) > 0.3  # +1 turns left (counter-clockwise)
-    env.mirrored = True
-    assert yaw_change(env, 1.0) < -0.3
-    assert env.action(np.array([0.25, 0.5]))[0] == -0.25 and env.action(np.array([0.25, 0.5]))[1] == 0.5
-    env.mirrored = False
-    action = np.array([0.25])
-    assert env.action(action) is action
 
 
 def test_the_hand_controller_fails_once_the_steering_is_mirrored():
