@@ -48,7 +48,7 @@ from matplotlib.figure import Figure
 
 from benchmarks.study_report import ci_cell, markdown_table, mean_ci, parse_study_args, publish, study_parser
 from pbga_torch.baselines import fixed_topology_config
-from pbga_torch.envs.changes import STEERING, MirroredSteering
+from pbga_torch.envs.changes import STEERING, MirroredSteering, mirrored_after
 from pbga_torch.mdb import MDB, Robot, baseline_policies, evaluate, greedy_policy
 from pbga_torch.tasks import mdb as task
 from pbga_torch.tasks.app import compose_config
@@ -91,7 +91,7 @@ class Plan:
 
     def mirrored(self, iteration: int) -> bool:
         """The world is mirrored after ``iteration`` iterations."""
-        return self.change_at <= iteration < self.return_at
+        return mirrored_after((self.change_at, self.return_at), iteration)
 
     def phase(self, iteration: int) -> int:
         """The phase (index into :data:`PHASES`) an evaluation after ``iteration`` is in."""

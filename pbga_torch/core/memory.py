@@ -155,9 +155,9 @@ class ShortTermMemory:
         replacing the oldest of them first."""
         n = min(Integer(low=0).check("ShortTermMemory.keep_newest n", n), self._size)
         kept = self._stamps[: self._size].argsort(descending=True)[:n].flip(0)
-        self._inputs[:n] = self._inputs[kept].clone()
-        self._targets[:n] = self._targets[kept].clone()
-        self._stamps[:n] = self._stamps[kept].clone()
+        self._inputs[:n] = self._inputs[kept]  # indexing by a tensor copies, so the rows may overlap
+        self._targets[:n] = self._targets[kept]
+        self._stamps[:n] = self._stamps[kept]
         self._size = n
         self._next = n % self.capacity
 

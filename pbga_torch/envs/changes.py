@@ -7,10 +7,12 @@ world from what happens can follow (``robot.mirrored_steering`` in the ``pbga`` 
 ``benchmarks/world_change.py``).
 """
 
+from collections.abc import Sequence
+
 import gymnasium as gym
 import numpy as np
 
-__all__ = ["STEERING", "MirroredSteering"]
+__all__ = ["STEERING", "MirroredSteering", "mirrored_after"]
 
 #: The action entry that steers: the last one (Hermes's turn, Pioneer's angular speed).
 STEERING = -1
@@ -38,3 +40,9 @@ class MirroredSteering(gym.ActionWrapper):
         mirrored = np.array(action, dtype=np.float64)
         mirrored[self.index] = -mirrored[self.index]
         return mirrored
+
+
+def mirrored_after(switches: Sequence[int], done: int) -> bool:
+    """Whether the steering is mirrored in the iteration after ``done`` iterations, when it
+    switches between intact and mirrored after each of the increasing ``switches``."""
+    return sum(switch <= done for switch in switches) % 2 == 1

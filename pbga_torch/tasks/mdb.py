@@ -26,7 +26,7 @@ from omegaconf import DictConfig, OmegaConf
 from pbga_torch.core.checks import Each, Integer, Maybe, Real, Text, check_settings, setting
 from pbga_torch.core.config import PBGAConfig
 from pbga_torch.core.world_model import ChangeModel, WorldModel
-from pbga_torch.envs.changes import STEERING, MirroredSteering
+from pbga_torch.envs.changes import STEERING, MirroredSteering, mirrored_after
 from pbga_torch.mdb import (
     MDB,
     Body,
@@ -157,7 +157,7 @@ class RobotConfig:
 
     def steering_mirrored(self, done: int) -> bool:
         """The steering is mirrored in the iteration after ``done`` iterations."""
-        return sum(switch <= done for switch in self.mirrored_steering) % 2 == 1
+        return mirrored_after(self.mirrored_steering, done)
 
     def mirrored_spans(self, iterations: int) -> list[tuple[int, int]]:
         """The (after iteration, until iteration) spans of a run of ``iterations`` in which
