@@ -110,7 +110,7 @@ class Diagnosis:
         fitness; the best becomes the brain's strategy."""
         rows = []
         with torch.no_grad():
-            fitness = brain.strategy_fitness(brain.world_model(), brain.internal_models.world_model())
+            fitness = brain.strategy_fitness(brain.world_model())
             if brain.strategies.errors is not None:
                 brain.strategies.errors = brain.strategies.evaluate(fitness)
                 rows.append(self.best(brain, 0))

@@ -266,21 +266,23 @@ class PBGA:
         """Summary of the current population and errors."""
         if self.errors is None:
             raise RuntimeError("stats() needs errors: call step() first")
-        patterns = self.population.output_patterns()
         finite = torch.isfinite(self.errors)
         counts = finite.sum(0)
         mean = torch.where(finite, self.errors, 0.0).sum(0) / counts
         codes, sizes = torch.unique(self.population.pattern_codes(), return_counts=True)
-        layout = self.arch.layout
-        hidden = self.population.promoters[:, : layout.n_hidden_units]
+        layout, size = self.arch.layout, len(self.population)
+        # how often each unit is expressed, and from it every fraction below
+        expressed = self.population.promoters.sum(0).tolist()
+        per_layer = [sum(expressed[units]) for units in layout.unit_slices]
+        hidden = sum(per_layer[:-1])
         return GenerationStats(
             generation=self.generation,
             best_error=self.errors.min(0).values,
             mean_error=mean,
-            species={pattern_name(int(c), self.arch.n_outputs): int(n) for c, n in zip(codes, sizes)},
-            hidden_expressed=float(hidden.float().mean()),
-            output_expressed=float(patterns.float().mean()),
-            mean_expressed_units=self.population.expressed_units().float().mean(0),
+            species={pattern_name(c, self.arch.n_outputs): n for c, n in zip(codes.tolist(), sizes.tolist())},
+            hidden_expressed=hidden / (size * layout.n_hidden_units),
+            output_expressed=per_layer[-1] / (size * self.arch.n_outputs),
+            mean_expressed_units=torch.tensor(per_layer, dtype=torch.float32, device=self.device) / size,
             mutation_scale=(
                 self.config.mutation_scale
                 if self.population.mutation_scales is None

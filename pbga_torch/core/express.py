@@ -117,9 +117,10 @@ def memory_errors(
     """
     chunk = evaluation_chunk(population, inputs.shape[0], budget_bytes)
     errors = torch.empty(len(population), population.arch.n_outputs, dtype=inputs.dtype, device=inputs.device)
+    by_samples = targets.T.contiguous()  # [n_outputs, B], as the predictions are laid out: a faster subtraction
     for start in range(0, len(population), chunk):
         predictions = Phenotype(population[start : start + chunk]).units_by_samples(inputs)  # [chunk, n_outputs, B]
-        torch.mean(predictions.sub_(targets.T).square_(), 2, out=errors[start : start + chunk])
+        torch.mean(predictions.sub_(by_samples).square_(), 2, out=errors[start : start + chunk])
     return mask_unexpressed(errors, population.output_patterns())
 
 

@@ -102,9 +102,19 @@ def bernoulli_positions(n: int, p: float, generator: torch.Generator, device: to
         return torch.arange(n, device=device)
     expected = n * p
     draws = int(expected + 6 * math.sqrt(expected) + 16)
-    # float64 so that positions stay exact for populations of many genes.
-    ends = torch.empty(draws, dtype=torch.float64, device=device).geometric_(p, generator=generator).cumsum(0)
+    ends = geometric_gaps(draws, p, generator, device).cumsum(0)
     while ends[-1] < n:
-        more = torch.empty(draws, dtype=torch.float64, device=device).geometric_(p, generator=generator)
-        ends = torch.cat([ends, ends[-1] + more.cumsum(0)])
-    return (ends[ends <= n] - 1).long()
+        ends = torch.cat([ends, ends[-1] + geometric_gaps(draws, p, generator, device).cumsum(0)])
+    # the ends increase, so those within range are a prefix
+    return (ends[: int(torch.searchsorted(ends, float(n), right=True))] - 1).long()
+
+
+def geometric_gaps(count: int, p: float, generator: torch.Generator, device: torch.device) -> torch.Tensor:
+    """``count`` draws of the number of Bernoulli(p) trials up to a success, ``[count]``
+    float64 (so that sums of them stay exact for populations of many genes).
+
+    The inverse transform ``ceil(log(u) / log(1 - p))`` of float64 uniforms: on the CPU the
+    same draws as ``Tensor.geometric_`` from the same generator state, in half its time.
+    """
+    uniform = torch.rand(count, generator=generator, device=device, dtype=torch.float64)
+    return uniform.log_().div_(math.log1p(-p)).ceil_()

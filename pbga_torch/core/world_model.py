@@ -20,6 +20,15 @@ from torch import nn
 from pbga_torch.core.genome import Population
 
 
+class ExpressedLinear(nn.Linear):
+    """An ``nn.Linear`` that skips the random initialization: its weights and bias are
+    copied from the genes right after (a world model is assembled every iteration of the
+    MDB, and the initialization took most of that time)."""
+
+    def reset_parameters(self) -> None:
+        pass
+
+
 class ModuleNetwork(nn.Module):
     """One individual's expressed network, restricted to the outputs it covers.
 
@@ -58,7 +67,7 @@ class ModuleNetwork(nn.Module):
             if len(units) == 0:
                 weight = torch.zeros(1, weight.shape[1], dtype=weight.dtype, device=weight.device)
                 bias = torch.zeros(1, dtype=weight.dtype, device=weight.device)
-            linear = nn.Linear(weight.shape[1], weight.shape[0], dtype=weight.dtype, device=weight.device)
+            linear = ExpressedLinear(weight.shape[1], weight.shape[0], dtype=weight.dtype, device=weight.device)
             with torch.no_grad():
                 linear.weight.copy_(weight)
                 linear.bias.copy_(bias)
@@ -251,8 +260,11 @@ class ChangeModel(nn.Module):
     def batched(self) -> Callable[[torch.Tensor], torch.Tensor]:
         """This model's function for large batches, as :meth:`WorldModel.batched`:
         ``x: [B, n_inputs] -> [B, n_outputs]``."""
-        changes, current = self.model.batched(), self.current
-        return lambda x: changed(x[:, current], changes(x)).clamp(0.0, 1.0)
+        changes, n = self.model.batched(), len(self.current)
+        if torch.equal(self.current, torch.arange(n, device=self.current.device)):  # a slice, not a copy
+            return lambda x: changed(x[:, :n], changes(x)).clamp_(0.0, 1.0)
+        current = self.current
+        return lambda x: changed(x[:, current], changes(x)).clamp_(0.0, 1.0)
 
     save_onnx = WorldModel.save_onnx
 
@@ -266,4 +278,4 @@ def change_targets(current: torch.Tensor, following: torch.Tensor) -> torch.Tens
 def changed(current: torch.Tensor, targets: torch.Tensor) -> torch.Tensor:
     """The inverse of :func:`change_targets`: the values ``current + 2 targets - 1`` that
     change targets (or a change model's outputs) ``[..., n]`` lead to from ``current``."""
-    return current + 2 * targets - 1
+    return torch.add(current, targets, alpha=2).sub_(1)

@@ -38,7 +38,7 @@ from pbga_torch.core.genome import Architecture, Population
 from pbga_torch.core.memory import ShortTermMemory
 from pbga_torch.core.world_model import ChangeModel, WorldModel, change_targets, changed
 from pbga_torch.mdb.body import Body, Robot, Transition
-from pbga_torch.mdb.config import MDBConfig
+from pbga_torch.mdb.config import MDBConfig, Scorer
 
 log = logging.getLogger(__name__)
 
@@ -167,7 +167,7 @@ class MDB:
         self.world_models = PBGA(Architecture(n_p + n_a, config.hidden, n_p), pbga, seeds[0], self.device)
         self.internal_models = PBGA(Architecture(n_p + n_a, config.hidden, 1), pbga, seeds[1], self.device)
         # A strategy has one score, however many actions it expresses: one selection process.
-        single = dataclasses.replace(pbga, selection=Selection.single_objective)
+        single = dataclasses.replace(pbga, selection=Selection.single_objective, population=config.strategy_population)
         self.strategies = PBGA(Architecture(n_p, config.hidden, n_a), single, seeds[2], self.device)
         dtype = pbga.torch_dtype
         #: action-perception pairs: (perception, unit action) [n_p + n_a] -> next perception [n_p]
@@ -348,7 +348,7 @@ class MDB:
                 internal = self.internal_models.step(self.satisfaction_memory)
             model = self.world_model()
             self._surprise_basis, self._current_model = None, model
-            fitness = self.strategy_fitness(model, self.internal_models.world_model())
+            fitness = self.strategy_fitness(model)
             for _ in range(generations):
                 strategy = self.strategies.step(fitness)
             errors = self.strategies.errors.min(1).values
@@ -356,15 +356,17 @@ class MDB:
         self.strategy = Strategy(self.strategies.population, best)
         return Evolution(world, internal, strategy, 1.0 - float(errors[best]), model)
 
-    def strategy_fitness(self, world_model: WorldModel | ChangeModel, internal_model: WorldModel) -> FitnessFunction:
+    def strategy_fitness(self, world_model: WorldModel | ChangeModel) -> FitnessFunction:
         """The strategies' fitness for this iteration: each candidate is rolled ``horizon``
         steps through ``world_model`` from the same remembered perceptions; its error, on
-        each action it expresses, is 1 - the mean predicted satisfaction.
+        each action it expresses, is 1 - the mean predicted satisfaction (scored by the
+        internal-model population's current model with ``scorer="internal_model"``).
 
         Returns:
             ``fitness(phenotype, output_patterns) -> errors [P, n_actions]``.
         """
-        world, internal = world_model.batched(), internal_model.batched()  # the same functions, faster
+        world = world_model.batched()  # the same function, faster
+        internal = self.internal_models.world_model().batched() if self.config.scorer == Scorer.internal_model else None
         remembered = self.memory.inputs[:, : self.body.n_perceptions]
         picks = torch.randint(
             len(remembered), (self.config.start_perceptions,), generator=self.generator, device=self.device
@@ -389,18 +391,18 @@ class MDB:
         policy: Callable[[torch.Tensor], torch.Tensor],
         starts: torch.Tensor,
         world_model: Callable[[torch.Tensor], torch.Tensor],
-        internal_model: Callable[[torch.Tensor], torch.Tensor],
+        internal_model: Callable[[torch.Tensor], torch.Tensor] | None,
     ) -> torch.Tensor:
         """The satisfaction ``policy`` (perceptions ``[N, n_p]`` -> unit actions
         ``[N, n_a]``) is predicted to earn from each of ``starts`` ``[N, n_p]``, summed over
         ``horizon`` steps of ``world_model``, each step scored as ``mdb.scorer`` says (the
-        satisfaction function, or ``internal_model``); ``[N]``."""
+        satisfaction function, or ``internal_model``, which may be None with the former); ``[N]``."""
         perception = starts
         total = torch.zeros(len(starts), dtype=starts.dtype, device=self.device)
         for _ in range(self.config.horizon):
             action = policy(perception)
             predicted = world_model(torch.cat([perception, action], 1))  # [N, n_p]
-            if self.config.scorer == "internal_model":
+            if self.config.scorer == Scorer.internal_model:
                 total += internal_model(torch.cat([predicted, action], 1))[:, 0]
             else:
                 total += self.body.predicted_satisfaction(predicted, action, self.obs_dim)

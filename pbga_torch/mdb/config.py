@@ -60,6 +60,10 @@ class MDBConfig:
             docs/studies.md section 6).
         surprise_window: the new pairs that :attr:`surprise_threshold` compares (>= 2);
             it is tested only once the memory holds 5 windows of pairs.
+        strategy_population: candidate strategies evolved (>= 3; the world and internal
+            models take ``PBGAConfig.population``). Every candidate is rolled out through
+            the world model from every start perception, so this sets most of an
+            iteration's time.
         horizon: steps a candidate strategy is rolled forward in the world model (>= 1).
         start_perceptions: remembered perceptions each candidate starts from (>= 1).
         scorer: what scores the predicted perceptions: ``"satisfaction"`` (the robot's
@@ -94,6 +98,7 @@ class MDBConfig:
     memory_policy: MemoryPolicy = setting(MemoryPolicy.fifo, OneOf(MemoryPolicy))
     surprise_threshold: float | None = setting(10.0, Maybe(Real(1.0, low_open=True)))
     surprise_window: int = setting(10, Integer(low=2))
+    strategy_population: int = setting(400, Integer(low=3))
     horizon: int = setting(16, Integer(low=1))
     start_perceptions: int = setting(16, Integer(low=1))
     scorer: Scorer = setting(Scorer.satisfaction, OneOf(Scorer))

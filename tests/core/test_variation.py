@@ -3,7 +3,7 @@ import math
 import torch
 
 import pbga_torch as pb
-from pbga_torch.core.variation import bernoulli_positions, reproduce
+from pbga_torch.core.variation import bernoulli_positions, geometric_gaps, reproduce
 from tests.populations import random_population
 
 ARCH = pb.Architecture(n_inputs=3, hidden=(6, 6), n_outputs=3)
@@ -117,6 +117,15 @@ def test_bernoulli_positions_are_independent_trials():
     assert hits[-1] > 0
     assert len(bernoulli_positions(50, 0.0, generator, torch.device("cpu"))) == 0
     assert torch.equal(bernoulli_positions(5, 1.0, generator, torch.device("cpu")), torch.arange(5))
+
+
+def test_geometric_gaps_are_the_draws_of_torchs_geometric_on_the_cpu():
+    # so that the faster draw leaves every seeded run as it was
+    ours, torchs = torch.Generator().manual_seed(3), torch.Generator().manual_seed(3)
+    for p in (0.068, 0.5, 1e-4):
+        gaps = geometric_gaps(5000, p, ours, torch.device("cpu"))
+        assert torch.equal(gaps, torch.empty(5000, dtype=torch.float64).geometric_(p, generator=torchs))
+    assert torch.equal(ours.get_state(), torchs.get_state())
 
 
 def with_scales(population: pb.Population, scales: torch.Tensor) -> pb.Population:

@@ -148,6 +148,12 @@ def test_strategies_learn_to_reach_the_middle():
     assert reached >= 2
 
 
+def test_the_strategies_have_their_own_population_size():
+    brain, _ = line_brain(strategy_population=30)
+    assert len(brain.strategies.population) == 30
+    assert len(brain.world_models.population) == len(brain.internal_models.population) == SMALL.population
+
+
 def test_the_internal_model_can_score_strategies():
     brain, robot = line_brain(scorer="internal_model")
     for _ in range(40):
@@ -221,6 +227,7 @@ def test_predicted_satisfaction_reads_the_action_back_where_the_body_says():
         ("hidden", (8, 0), "MDBConfig.hidden[1] must be an integer >= 1, got 0"),
         ("surprise_threshold", 0.5, "MDBConfig.surprise_threshold must be a number > 1 or null, got 0.5"),
         ("surprise_window", 1, "MDBConfig.surprise_window must be an integer >= 2"),
+        ("strategy_population", 2, "MDBConfig.strategy_population must be an integer >= 3"),
     ],
 )
 def test_config_errors_name_the_setting(setting, value, message):
