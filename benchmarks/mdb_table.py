@@ -34,12 +34,19 @@ def cell(record: dict, interval: bool = False) -> str:
     return f"{success} / {record['satisfaction']:.2f} / {record['collisions']}"
 
 
+def setting(override: str) -> str:
+    """An override with its value as YAML reads it, so that Hydra's ``False`` and a
+    command line's ``false`` are one setting: ``"mdb.predict_change=False"``."""
+    key, _, value = override.partition("=")
+    return f"{key}={yaml.safe_load(value)}"
+
+
 def runs(directories: list[Path]) -> dict[tuple[str, int, tuple[str, ...]], dict]:
     """The summaries under ``directories`` by (robot, seed, the settings' overrides)."""
     found = {}
     for summary in sorted(p for d in directories for p in d.glob("**/summary.json")):
         overrides = yaml.safe_load((summary.parent / ".hydra" / "overrides.yaml").read_text()) or []
-        settings = tuple(sorted(o for o in overrides if o.split("=")[0] not in NAMING))
+        settings = tuple(sorted(setting(o) for o in overrides if o.split("=")[0] not in NAMING))
         record = json.loads(summary.read_text())
         found[record["run"]["robot"], record["run"]["seed"], settings] = record
     if not found:
@@ -58,7 +65,8 @@ def table(found: dict, compare: list[str], held_out: set[int]) -> str:
     """The markdown table: the default run (none of the ``compare`` overrides) and one
     column per override in ``compare``, for every robot and seed found."""
     header = ["task", "seed", "MDB (default)", *[f"MDB, `{c}`" for c in compare], *BASELINES]
-    rows = []
+    compare = [setting(c) for c in compare]
+    rows, previous = [], None
     for robot, seed in sorted({(r, s) for r, s, _ in found}):
         these = {o: record for (r, s, o), record in found.items() if (r, s) == (robot, seed)}
 
@@ -68,13 +76,14 @@ def table(found: dict, compare: list[str], held_out: set[int]) -> str:
         reference = next(r for r in (default, *variants) if r is not None)
         rows.append(
             [
-                robot if not rows or rows[-1][0] != robot else "",
+                robot if robot != previous else "",
                 f"{seed} (held out)" if seed in held_out else str(seed),
                 cell(default["evaluations"][-1], interval=True) if default else "not run",
                 *[cell(v["evaluations"][-1]) if v else "not run" for v in variants],
                 *[cell(reference["baselines"][name]) for name in BASELINES],
             ]
         )
+        previous = robot
     return markdown_table(header, rows)
 
 

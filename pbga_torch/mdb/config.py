@@ -62,8 +62,12 @@ class MDBConfig:
             it is tested only once the memory holds 5 windows of pairs.
         strategy_population: candidate strategies evolved (>= 3; the world and internal
             models take ``PBGAConfig.population``). Every candidate is rolled out through
-            the world model from every start perception, so this sets most of an
-            iteration's time.
+            the world model from every start perception, which takes most of an
+            iteration. 100 is 1.6x faster than 400 (a Hermes iteration alone 23 ms against
+            38 ms, ``benchmarks/iteration_speed.py``) and as good within the spread over
+            seeds: success with obstacles 0.45 against 0.47 (seeds 0-4), 1.00 against
+            0.98-1.00 on the paper's task, Pioneer's satisfaction 0.47 against 0.50
+            (seeds 0-9, docs/mdb.md).
         horizon: steps a candidate strategy is rolled forward in the world model (>= 1).
         start_perceptions: remembered perceptions each candidate starts from (>= 1).
         scorer: what scores the predicted perceptions: ``"satisfaction"`` (the robot's
@@ -98,7 +102,7 @@ class MDBConfig:
     memory_policy: MemoryPolicy = setting(MemoryPolicy.fifo, OneOf(MemoryPolicy))
     surprise_threshold: float | None = setting(10.0, Maybe(Real(1.0, low_open=True)))
     surprise_window: int = setting(10, Integer(low=2))
-    strategy_population: int = setting(400, Integer(low=3))
+    strategy_population: int = setting(100, Integer(low=3))
     horizon: int = setting(16, Integer(low=1))
     start_perceptions: int = setting(16, Integer(low=1))
     scorer: Scorer = setting(Scorer.satisfaction, OneOf(Scorer))

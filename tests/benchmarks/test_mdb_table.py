@@ -34,8 +34,9 @@ def make_run(root, name: str, robot: str, seed: int, overrides: list[str], succe
 
 def test_each_seed_is_a_row_with_the_default_the_variant_and_the_baselines(tmp_path):
     make_run(tmp_path, "0", "hermes", 0, ["mdb.predict_change=true"], 0.5)
-    make_run(tmp_path, "1", "hermes", 0, ["mdb.predict_change=false"], 0.25)
+    make_run(tmp_path, "1", "hermes", 0, ["mdb.predict_change=False"], 0.25)  # as Hydra may save it
     make_run(tmp_path, "2", "hermes", 1, ["mdb.predict_change=true"], 0.75)
+    make_run(tmp_path, "3", "hermes", 2, ["mdb.predict_change=true"], 0.75)
     lines = table(runs([tmp_path]), ["mdb.predict_change=false"], held_out={1}).splitlines()
     assert (
         lines[0]
@@ -46,6 +47,7 @@ def test_each_seed_is_a_row_with_the_default_the_variant_and_the_baselines(tmp_p
         "| 0.30 / 0.15 / 38 |"
     )
     assert lines[3].startswith("|  | 1 (held out) | 0.75 [0.65, 0.80] / 0.38 / 3 | not run |")
+    assert lines[4].startswith("|  | 2 | ")  # the robot is named once
 
 
 def test_two_runs_in_one_cell_are_refused(tmp_path):
