@@ -7,9 +7,12 @@ machine (no evaluation episodes beside it), for settings compared side by side.
 Each variant (the defaults, then each ``--variants`` override, on top of the shared
 overrides after ``--``) gets its own brain and robot; after ``--warmup`` iterations the
 variants take turns, ``--iterations`` at a time for ``--rounds`` rounds, so that a slow
-spell of the machine hits them alike. Printed per variant: the median iteration (acting
-and evolving) and evolution times in ms, and the real-time factor (simulated time over
-the median iteration). Torch runs on the app's ``threads`` (1 by default).
+spell of the machine hits them alike. Printed per variant, as medians in ms: the
+iteration, of which acting (the step and storing its pair) and the parts of the evolution
+(``Evolution.seconds``: the world models' and the internal models' generations, the
+assembly of the world model and of the strategies' fitness, the strategies' generations
+with their rollouts); and the real-time factor (simulated time over the median
+iteration). Each variant runs on its own ``threads`` setting (the app's 1 by default).
 """
 
 from __future__ import annotations
@@ -26,14 +29,13 @@ from pbga_torch.tasks.app import compose_config
 from pbga_torch.tasks.settings import flush_denormals
 
 
-def brain_and_robot(overrides: list[str]) -> tuple[MDB, Robot]:
-    """The brain and robot of a ``pbga`` run with ``overrides``, on its ``threads``."""
+def brain_and_robot(overrides: list[str]) -> tuple[MDB, Robot, int]:
+    """The brain and robot of a ``pbga`` run with ``overrides``, and its torch ``threads``."""
     settings = task.settings(compose_config(["logger=none", *overrides]))
-    torch.set_num_threads(settings.run.threads)
     env = settings.robot.make_env()
     body = settings.robot.body(env)
     brain = MDB(body, int(np.prod(env.observation_space.shape)), settings.mdb, settings.pbga, settings.run.seed)
-    return brain, Robot(env, body, settings.run.seed)
+    return brain, Robot(env, body, settings.run.seed), settings.run.threads
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -47,26 +49,29 @@ def main(argv: list[str] | None = None) -> None:
     flush_denormals()
     variants = {"defaults": [], **{v: v.split(",") for v in args.variants}}
     runs = {name: brain_and_robot([*args.overrides, *extra]) for name, extra in variants.items()}
-    times: dict[str, list[tuple[float, float, float]]] = {name: [] for name in runs}
-    for brain, robot in runs.values():
+    times: dict[str, list[dict[str, float]]] = {name: [] for name in runs}
+    for brain, robot, threads in runs.values():
+        torch.set_num_threads(threads)
         for _ in range(args.warmup):
             brain.iterate(robot)
     for _ in range(args.rounds):
-        for name, (brain, robot) in runs.items():
+        for name, (brain, robot, threads) in runs.items():
+            torch.set_num_threads(threads)  # the app's setting, per variant
             for _ in range(args.iterations):
                 it = brain.iterate(robot)
-                times[name].append((it.wall_time, it.evolution_time, it.simulated_time))
+                acting = {"iteration": it.wall_time, "acting": it.wall_time - it.evolution_time}
+                times[name].append({**acting, **it.evolution.seconds, "simulated": it.simulated_time})
     print(
-        f"# {torch.get_num_threads()} torch threads, {args.rounds} rounds of {args.iterations} iterations "
-        f"after {args.warmup}, shared overrides {args.overrides or 'none'}"
+        f"# {args.rounds} rounds of {args.iterations} iterations after {args.warmup}, "
+        f"shared overrides {args.overrides or 'none'}"
     )
-    print("| variant | iteration ms | evolution ms | real-time factor |")
-    print("| --- | --- | --- | --- |")
+    parts = ["iteration", "acting", "world_models", "internal_models", "assembly", "strategies"]
+    print("| variant | torch threads | " + " | ".join(f"{p} ms" for p in parts) + " | real-time factor |")
+    print("| --- |" * (len(parts) + 3))
     for name, rows in times.items():
-        wall = statistics.median(r[0] for r in rows)
-        evolution = statistics.median(r[1] for r in rows)
-        factor = statistics.median(r[2] for r in rows) / wall
-        print(f"| {name} | {1e3 * wall:.1f} | {1e3 * evolution:.1f} | {factor:.1f}x |")
+        median = {key: statistics.median(r[key] for r in rows) for key in rows[0]}
+        cells = " | ".join(f"{1e3 * median[p]:.1f}" for p in parts)
+        print(f"| {name} | {runs[name][2]} | {cells} | {median['simulated'] / median['iteration']:.1f}x |")
 
 
 if __name__ == "__main__":

@@ -102,6 +102,9 @@ class Evolution:
         predicted_satisfaction: mean satisfaction the current strategy is predicted to reach
             over the horizon.
         model: the assembled world model the strategies were scored on.
+        seconds: wall time of each part: ``"world_models"`` and ``"internal_models"`` (their
+            generations), ``"assembly"`` (of the world model and the strategies' fitness)
+            and ``"strategies"`` (their generations, the rollouts included).
     """
 
     world_model: GenerationStats
@@ -109,6 +112,7 @@ class Evolution:
     strategy: GenerationStats
     predicted_satisfaction: float
     model: WorldModel | ChangeModel
+    seconds: dict[str, float] = dataclasses.field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -342,19 +346,32 @@ class MDB:
         """``generations_per_iteration`` generations of world models and internal models on
         the memories, then of strategies on the current models; sets :attr:`strategy`."""
         generations = self.config.generations_per_iteration
+        seconds = dict.fromkeys(("world_models", "internal_models", "assembly", "strategies"), 0.0)
+        clock = time.perf_counter()
+
+        def lap(part: str) -> None:
+            nonlocal clock
+            now = time.perf_counter()
+            seconds[part] += now - clock
+            clock = now
+
         with torch.no_grad():
             for _ in range(generations):
                 world = self.world_models.step(self.memory)
+                lap("world_models")
                 internal = self.internal_models.step(self.satisfaction_memory)
+                lap("internal_models")
             model = self.world_model()
             self._surprise_basis, self._current_model = None, model
             fitness = self.strategy_fitness(model)
+            lap("assembly")
             for _ in range(generations):
                 strategy = self.strategies.step(fitness)
             errors = self.strategies.errors.min(1).values
             best = int(errors.argmin())
         self.strategy = Strategy(self.strategies.population, best)
-        return Evolution(world, internal, strategy, 1.0 - float(errors[best]), model)
+        lap("strategies")
+        return Evolution(world, internal, strategy, 1.0 - float(errors[best]), model, seconds)
 
     def strategy_fitness(self, world_model: WorldModel | ChangeModel) -> FitnessFunction:
         """The strategies' fitness for this iteration: each candidate is rolled ``horizon``

@@ -11,7 +11,9 @@ def test_each_variant_gets_a_row_with_its_real_time_factor(capsys):
         + ["--", "pbga.population=20", "mdb.strategy_population=10", "mdb.start_perceptions=2", "mdb.horizon=2"]
     )
     rows = [line for line in capsys.readouterr().out.splitlines() if line.startswith("| ")]
-    assert [r.split(" | ")[0] for r in rows] == ["| variant", "| ---", "| defaults", "| mdb.strategy_population=5"]
+    assert rows[0].startswith("| variant | torch threads | iteration ms | acting ms | world_models ms")
+    assert [r.split(" | ")[0] for r in rows[2:]] == ["| defaults", "| mdb.strategy_population=5"]
     for row in rows[2:]:
-        iteration, evolution, factor = row.strip("| ").split(" | ")[1:]
-        assert 0 < float(evolution) <= float(iteration) and float(factor.rstrip("x")) > 0
+        threads, iteration, *parts, factor = row.strip("| ").split(" | ")[1:]
+        assert threads == "1" and len(parts) == 5 and float(factor.rstrip("x")) > 0
+        assert all(float(p) >= 0 for p in parts) and sum(map(float, parts)) <= 1.01 * float(iteration) + 0.2

@@ -148,6 +148,15 @@ def test_strategies_learn_to_reach_the_middle():
     assert reached >= 2
 
 
+def test_an_iteration_times_the_parts_of_its_evolution():
+    brain, robot = line_brain()
+    iteration = brain.iterate(robot)
+    seconds = iteration.evolution.seconds
+    assert set(seconds) == {"world_models", "internal_models", "assembly", "strategies"}
+    assert all(s > 0 for s in seconds.values())
+    assert sum(seconds.values()) <= iteration.evolution_time <= iteration.wall_time
+
+
 def test_the_strategies_have_their_own_population_size():
     brain, _ = line_brain(strategy_population=30)
     assert len(brain.strategies.population) == 30
