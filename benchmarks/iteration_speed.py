@@ -67,7 +67,7 @@ def main(argv: list[str] | None = None) -> None:
     )
     parts = ["iteration", "acting", "world_models", "internal_models", "assembly", "strategies"]
     print("| variant | torch threads | " + " | ".join(f"{p} ms" for p in parts) + " | real-time factor |")
-    print("| --- |" * (len(parts) + 3))
+    print("|" + " --- |" * (len(parts) + 3))
     for name, rows in times.items():
         median = {key: statistics.median(r[key] for r in rows) for key in rows[0]}
         cells = " | ".join(f"{1e3 * median[p]:.1f}" for p in parts)
