@@ -71,8 +71,9 @@ def test_the_batched_function_equals_the_modules_one_after_the_other():
         inputs = torch.rand(50, 5, generator=torch.Generator().manual_seed(seed))
         with torch.no_grad():
             torch.testing.assert_close(model.batched()(inputs), model(inputs), rtol=1e-6, atol=1e-6)
-            change = pb.ChangeModel(model, [0, 1, 2])
-            torch.testing.assert_close(change.batched()(inputs), change(inputs), rtol=1e-6, atol=1e-6)
+            for current in ([0, 1, 2], [4, 0, 2]):  # a slice of the inputs, or picked ones
+                change = pb.ChangeModel(model, current)
+                torch.testing.assert_close(change.batched()(inputs), change(inputs), rtol=1e-6, atol=1e-6)
     assert len({hidden for hidden, _ in shapes}) > 1 and max(outputs for _, outputs in shapes) > 1
 
 
