@@ -65,9 +65,10 @@ class MDBConfig:
             the world model from every start perception, which takes most of an
             iteration. 100 is about 1.8x faster than 400 (a Hermes iteration alone
             26-31 ms against 45-56 ms, ``benchmarks/iteration_speed.py``) and as good
-            within the spread over seeds: success with obstacles 0.45 against 0.47 (seeds
-            0-4), 1.00 against 0.98-1.00 on the paper's task, Pioneer's satisfaction 0.47
-            against 0.50 (seeds 0-9; docs/mdb.md).
+            in success within the spread over seeds: with obstacles 0.45 against 0.47
+            (seeds 0-4) and 0.34 against 0.32 (held-out seeds 5-9, where it collided more:
+            30 of 50 episodes against 18), 1.00 against 0.98-1.00 on the paper's task;
+            Pioneer's satisfaction 0.47 against 0.50 (seeds 0-9; docs/mdb.md).
         horizon: steps a candidate strategy is rolled forward in the world model (>= 1).
         start_perceptions: remembered perceptions each candidate starts from (>= 1).
         scorer: what scores the predicted perceptions: ``"satisfaction"`` (the robot's
