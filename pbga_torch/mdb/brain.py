@@ -220,11 +220,35 @@ class MDB:
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Restore :meth:`state_dict` into a brain built with the same settings; the
-        engines that step on the memories stay attached to the brain's own."""
+        engines that step on the memories stay attached to the brain's own.
+
+        Raises:
+            ValueError: naming the engine and what differs (e.g. a state saved with another
+                ``mdb.strategy_population``); the brain is left as it was.
+        """
+        before = self.state_dict()
+        try:
+            self._load(state)
+        except ValueError:
+            self._load(before)
+            raise
+
+    def _load(self, state: dict[str, Any]) -> None:
         self.memory.load_state_dict(state["memory"])
         self.satisfaction_memory.load_state_dict(state["satisfaction_memory"])
-        for name in ("world_models", "internal_models", "strategies"):
-            getattr(self, name).load_state_dict(state[name])
+        for name, setting in (
+            ("world_models", "pbga.population"),
+            ("internal_models", "pbga.population"),
+            ("strategies", "mdb.strategy_population"),
+        ):
+            engine, saved = getattr(self, name), len(state[name]["genes"])
+            what = name.replace("_", " ")
+            if saved != engine.config.population:
+                raise ValueError(f"the saved {what} are {saved}, this brain's {setting} is {engine.config.population}")
+            try:
+                engine.load_state_dict(state[name])
+            except ValueError as error:
+                raise ValueError(f"the saved {what} do not fit this brain: {error}") from error
         self.world_models.memory, self.internal_models.memory = self.memory, self.satisfaction_memory
         self.generator.set_state(state["generator"])
         individual = state["strategy"]

@@ -163,6 +163,20 @@ def test_the_strategies_have_their_own_population_size():
     assert len(brain.world_models.population) == len(brain.internal_models.population) == SMALL.population
 
 
+def test_a_state_of_another_strategy_population_is_refused_and_changes_nothing():
+    saved, robot = line_brain(strategy_population=30)
+    for _ in range(3):
+        saved.iterate(robot)
+    brain, robot = line_brain(seed=1)
+    for _ in range(2):
+        brain.iterate(robot)
+    genes, memory = brain.world_models.population.genes.clone(), brain.memory.inputs.clone()
+    with pytest.raises(ValueError, match=r"the saved strategies are 30, this brain's mdb.strategy_population is 100"):
+        brain.load_state_dict(saved.state_dict())
+    assert brain.iterations == 2 and torch.equal(brain.memory.inputs, memory)
+    assert torch.equal(brain.world_models.population.genes, genes)
+
+
 def test_the_internal_model_can_score_strategies():
     brain, robot = line_brain(scorer="internal_model")
     for _ in range(40):
