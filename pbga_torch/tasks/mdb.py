@@ -290,6 +290,7 @@ def _run(
                 "evaluation: success": [r"^task/success", r"^baseline/.*/success"],
                 "evaluation: collisions": [r"^task/collisions", r"^baseline/.*/collisions"],
                 "real-time factor": [r"^time/real_time_factor"],
+                "evolution time by part": [r"^time/(world_models|internal_models|assembly|strategies)_wall_s"],
             }
         },
     )
@@ -565,6 +566,7 @@ def _log_iteration(logger: TensorBoardLogger, brain: MDB, iteration: Iteration) 
             "time/iteration_wall_s": iteration.wall_time,
             "time/evolution_wall_s": iteration.evolution_time,
             "time/real_time_factor": iteration.simulated_time / iteration.wall_time,
+            **{f"time/{part}_wall_s": seconds for part, seconds in evolution.seconds.items()},
         },
         step,
     )

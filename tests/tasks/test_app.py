@@ -250,6 +250,8 @@ def test_the_readme_main_command_writes_models_summary_figures_and_events(tmp_pa
         "mdb/collisions",
         "mdb/forgettings",
         "time/real_time_factor",
+        "time/strategies_wall_s",
+        "time/world_models_wall_s",
         "summary/task/success_last",
     } <= set(scalars)
     assert not {"summary/run/seed", "summary/timing/threads", "summary/seed"} & set(scalars)
@@ -258,6 +260,10 @@ def test_the_readme_main_command_writes_models_summary_figures_and_events(tmp_pa
     layout = layout_charts(events)
     assert layout["world_model"]["species (individuals per output pattern)"] == ["^world_model/species/"]
     assert layout["strategy"]["best error per output"] == ["^strategy/best_error/"]
+    parts = re.compile(layout["task"]["evolution time by part"][0])
+    assert {tag for tag in scalars if parts.match(tag)} == {
+        f"time/{part}_wall_s" for part in ("world_models", "internal_models", "assembly", "strategies")
+    }
 
 
 def layout_charts(events: EventAccumulator) -> dict[str, dict[str, list[str]]]:
