@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+import itertools
 import math
 import numbers
 from collections.abc import Mapping
@@ -160,11 +161,13 @@ class Text(Rule):
 @dataclasses.dataclass(frozen=True)
 class Each(Rule):
     """A sequence (not a string) whose items each follow ``item``; its length is
-    ``length`` when given, else at least ``min_length``. Items are named ``name[i]``."""
+    ``length`` when given, else at least ``min_length``; with ``increasing``, each item
+    is above the one before. Items are named ``name[i]``."""
 
     item: Rule
     length: int | None = None
     min_length: int = 1
+    increasing: bool = False
 
     @property
     def description(self) -> str:
@@ -178,7 +181,10 @@ class Each(Rule):
 
     def check(self, name: str, value: Any) -> tuple[Any, ...]:
         super().check(name, value)
-        return tuple(self.item.check(f"{name}[{i}]", v) for i, v in enumerate(value))
+        items = tuple(self.item.check(f"{name}[{i}]", v) for i, v in enumerate(value))
+        if self.increasing and any(a >= b for a, b in itertools.pairwise(items)):
+            raise ValueError(f"{name} must be increasing, got {list(items)}")
+        return items
 
 
 @dataclasses.dataclass(frozen=True)

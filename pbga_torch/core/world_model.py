@@ -261,9 +261,9 @@ class ChangeModel(nn.Module):
         """This model's function for large batches, as :meth:`WorldModel.batched`:
         ``x: [B, n_inputs] -> [B, n_outputs]``."""
         changes, n = self.model.batched(), len(self.current)
-        if torch.equal(self.current, torch.arange(n, device=self.current.device)):  # a slice, not a copy
-            return lambda x: changed(x[:, :n], changes(x)).clamp_(0.0, 1.0)
-        current = self.current
+        # the usual first n inputs as a slice, a view rather than a copy
+        first = torch.equal(self.current, torch.arange(n, device=self.current.device))
+        current = slice(0, n) if first else self.current
         return lambda x: changed(x[:, current], changes(x)).clamp_(0.0, 1.0)
 
     save_onnx = WorldModel.save_onnx

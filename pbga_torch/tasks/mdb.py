@@ -119,12 +119,10 @@ class RobotConfig:
     success_share: float | None = setting(None, Maybe(Real(0.0, 1.0, low_open=True)))
     circular: str | None = None
     hand_controller: Any = None
-    mirrored_steering: list[int] = setting(factory=list, rule=Each(Integer(low=1), min_length=0))
+    mirrored_steering: list[int] = setting(factory=list, rule=Each(Integer(low=1), min_length=0, increasing=True))
 
     def __post_init__(self) -> None:
         check_settings(self)
-        if any(a >= b for a, b in zip(self.mirrored_steering, self.mirrored_steering[1:])):
-            raise ValueError(f"RobotConfig.mirrored_steering must be increasing, got {list(self.mirrored_steering)}")
         for name in ("satisfaction", "hand_controller"):
             if isinstance(getattr(self, name), Mapping):
                 try:

@@ -44,6 +44,7 @@ from pbga_torch.core.memory import MemoryPolicy
         (Interval(), [0, 5], (0.0, 5.0)),
         (MappingOf(Each(Integer(low=0))), {"front": [0, 1]}, {"front": (0, 1)}),
         (Maybe(Integer(low=2)), None, None),
+        (Each(Integer(), min_length=0, increasing=True), [2, 4], (2, 4)),
     ],
 )
 def test_a_rule_accepts_and_converts(rule, value, expected):
@@ -71,6 +72,7 @@ def test_a_rule_accepts_and_converts(rule, value, expected):
         (WIDTHS, "88", "x must be a list of at least 1 items, each an integer >= 1, got '88'"),
         (WIDTHS, (8, 0), "x[1] must be an integer >= 1, got 0"),
         (Each(Real(), length=2), [1.0], "x must be a list of 2 items, each a number, got [1.0]"),
+        (Each(Integer(), increasing=True), [4, 4], "x must be increasing, got [4, 4]"),
         (Interval(), [5, 0], "x must be [low, high] with low < high, got [5, 0]"),
         (MappingOf(Each(Integer(low=0))), {"front": [-1]}, "x.front[0] must be an integer >= 0, got -1"),
         (MappingOf(Integer()), {}, "x must be a mapping of names to values, each an integer, got {}"),
