@@ -14,6 +14,7 @@ import warnings
 from collections.abc import Callable
 from pathlib import Path
 
+import numpy as np
 import torch
 from torch import nn
 
@@ -21,12 +22,16 @@ from pbga_torch.core.genome import Population
 
 
 class ExpressedLinear(nn.Linear):
-    """An ``nn.Linear`` that skips the random initialization: its weights and bias are
-    copied from the genes right after (a world model is assembled every iteration of the
-    MDB, and the initialization took most of that time)."""
+    """An ``nn.Linear`` made of given weights ``[out, in]`` and bias ``[out]`` (fresh
+    tensors, which become its parameters): no random initialization and no copy (a world
+    model is assembled every iteration of the MDB, and ``nn.Linear``'s own construction
+    took most of that time)."""
 
-    def reset_parameters(self) -> None:
-        pass
+    def __init__(self, weight: torch.Tensor, bias: torch.Tensor) -> None:
+        nn.Module.__init__(self)
+        self.out_features, self.in_features = weight.shape
+        self.weight = nn.Parameter(weight)
+        self.bias = nn.Parameter(bias)
 
 
 class ModuleNetwork(nn.Module):
@@ -43,35 +48,33 @@ class ModuleNetwork(nn.Module):
         arch, layout = population.arch, population.arch.layout
         self.individual = individual
         self.outputs = outputs
-        genes, promoters = (
-            population.genes[individual : individual + 1],
-            population.promoters[individual : individual + 1],
-        )
-        upstream = torch.arange(arch.n_inputs, device=population.device)
+        # The genes of one individual are a few hundred numbers: indexed and multiplied in
+        # numpy, where an operation costs a microsecond rather than torch's several (the
+        # same IEEE products, so the same weights), and handed to torch once per layer.
+        genes = population.genes[individual].cpu().numpy()
+        promoters = population.promoters[individual].tolist()
+        upstream = list(range(arch.n_inputs))
         upstream_empty = False
         layers, expressed = [], []
         for layer in range(arch.n_layers):
-            unit = layout.layer_genes(genes, layer)[0]
+            unit = genes[layout.gene_slices[layer]].reshape(layout.width[layer], layout.fan_in[layer] + 2)
             if layer < arch.n_layers - 1:
-                units = layout.layer_promoters(promoters, layer)[0].nonzero().squeeze(1)
+                units = [u for u, on in enumerate(promoters[layout.unit_slices[layer]]) if on]
             else:
-                units = torch.tensor(outputs, device=population.device)
+                units = outputs
             expressed.append(len(units))
-            gain = unit[units, -1:]
-            weight = unit[units][:, upstream] * gain
-            bias = unit[units, -2] * gain[:, 0]
+            rows = unit[units]  # [len(units), fan_in + 2]: inbound weights, bias, gain
+            weight = rows[:, upstream] * rows[:, -1:]
+            bias = rows[:, -2] * rows[:, -1]
             if upstream_empty:
                 # The layer below has no expressed unit: it stands in as one unit whose
                 # outgoing weights are zero, so this layer sees only its biases.
-                weight = torch.zeros(len(units), 1, dtype=weight.dtype, device=weight.device)
+                weight = np.zeros((len(units), 1), dtype=genes.dtype)
             if len(units) == 0:
-                weight = torch.zeros(1, weight.shape[1], dtype=weight.dtype, device=weight.device)
-                bias = torch.zeros(1, dtype=weight.dtype, device=weight.device)
-            linear = ExpressedLinear(weight.shape[1], weight.shape[0], dtype=weight.dtype, device=weight.device)
-            with torch.no_grad():
-                linear.weight.copy_(weight)
-                linear.bias.copy_(bias)
-            layers.append(linear)
+                weight = np.zeros((1, weight.shape[1]), dtype=genes.dtype)
+                bias = np.zeros(1, dtype=genes.dtype)
+            device = population.device
+            layers.append(ExpressedLinear(torch.from_numpy(weight).to(device), torch.from_numpy(bias).to(device)))
             upstream_empty = len(units) == 0
             upstream = units
         self.layers = nn.ModuleList(layers)
