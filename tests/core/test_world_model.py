@@ -59,6 +59,29 @@ def test_modules_with_empty_layers_equal_the_batched_phenotype(empty, shape):
     assert model.describe() == [f"{shape} -> outputs 0, 1, 2"]
 
 
+def test_modules_are_nn_linear_layers_of_their_own_in_the_genes_dtype():
+    """The layers are plain ``nn.Linear`` parameters: in the population's dtype, sharing no
+    memory with its genes (a population bred on afterwards leaves the model as it was)."""
+    population, errors, _ = assembled(seed=7)
+    population = population.with_genes(population.genes.double())
+    model = pb.WorldModel.assemble(population, errors)
+    inputs = torch.rand(8, 5, generator=torch.Generator().manual_seed(8), dtype=torch.float64)
+    before = model(inputs)
+    population.genes.add_(1.0)
+    assert torch.equal(model(inputs), before)
+    for layer in (linear for m in model.networks for linear in m.layers):
+        assert isinstance(layer, torch.nn.Linear)
+        assert layer.weight.dtype == torch.float64 and layer.weight.requires_grad
+        assert tuple(layer.weight.shape) == (layer.out_features, layer.in_features)
+        assert tuple(layer.bias.shape) == (layer.out_features,)
+    assert set(model.state_dict()) == {
+        f"networks.{i}.layers.{j}.{name}"
+        for i, m in enumerate(model.networks)
+        for j in range(len(m.layers))
+        for name in ("weight", "bias")
+    }
+
+
 def test_the_batched_function_equals_the_modules_one_after_the_other():
     """Over models with modules of different widths (padded to the widest) and modules of
     several outputs, and the change model around them: the same numbers up to rounding."""
