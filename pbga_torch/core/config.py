@@ -75,8 +75,9 @@ class PBGAConfig:
         refinement_steps: gradient refinement (:mod:`pbga_torch.core.refinement`): Adam
             steps per generation on the expressed genes of the ``refined`` individuals, over
             the short-term memory, after they are evaluated (>= 0; 0, evolution alone,
-            turns it off). It needs a memory: a fitness function gives no gradient, and
-            refinement is not used with one.
+            turns it off). With Lamarckian inheritance an elite keeps its Adam state into
+            the next generation, so its descent goes on where it stopped. It needs a
+            memory: a fitness function gives no gradient, and refinement is not used with one.
         refinement_rate: Adam's step size for the refinement (> 0).
         refined: :class:`Refined`, ``"elites"`` (the best expresser of each output) or
             ``"population"`` (every individual).

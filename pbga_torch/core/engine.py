@@ -15,7 +15,7 @@ from pbga_torch.core.config import PBGAConfig
 from pbga_torch.core.express import Phenotype, mask_unexpressed, memory_errors
 from pbga_torch.core.genome import Architecture, Population, pattern_name
 from pbga_torch.core.memory import ShortTermMemory
-from pbga_torch.core.refinement import Inheritance, Refined, refine
+from pbga_torch.core.refinement import AdamState, Inheritance, Refined, refine
 from pbga_torch.core.scaling import MemoryScaling, ScaledModel, Scaling
 from pbga_torch.core.variation import reproduce
 from pbga_torch.core.world_model import WorldModel
@@ -110,6 +110,9 @@ class PBGA:
         #: with ``PBGAConfig.scaling="memory"``, the statistics :attr:`errors` were
         #: measured with (of the memory last stepped on); else None.
         self.scaling: MemoryScaling | None = None
+        #: with Lamarckian refinement, Adam's state of each individual of :attr:`population`
+        #: (an elite's is carried into the next generation; offspring start fresh); else None.
+        self.adam: AdamState | None = None
 
     def step(self, fitness: Fitness) -> GenerationStats:
         """One generation: breed (after the first step), then evaluate.
@@ -119,19 +122,28 @@ class PBGA:
                 ``fitness(phenotype, output_patterns) -> errors [P, n_outputs]``.
         """
         generator_state = self.generator.get_state()
+        adam = None
         try:
-            population = self.breed() if self.errors is not None else self.population
+            population, kept = self._breed() if self.errors is not None else (self.population, None)
             errors = self.evaluate(fitness, population)
             learned = population
             if self.config.refinement_steps and isinstance(fitness, ShortTermMemory):
-                learned, errors = self.refine(fitness, population, errors)
+                if self.config.inheritance == Inheritance.lamarckian:
+                    adam = (
+                        AdamState.fresh(population.genes)
+                        if self.adam is None or kept is None
+                        else self.adam.carried(kept, len(population))
+                    )
+                learned, errors, adam = self.refine(fitness, population, errors, adam)
                 if self.config.inheritance == Inheritance.lamarckian:
                     population = learned
+                else:
+                    adam = None
         except Exception:
             # A failed step (bad fitness, bad memory) leaves the engine as it was.
             self.generator.set_state(generator_state)
             raise
-        self.population, self.errors, self.learned = population, errors, learned
+        self.population, self.errors, self.learned, self.adam = population, errors, learned, adam
         self.generation += 1
         if isinstance(fitness, ShortTermMemory):
             self.memory = fitness
@@ -162,6 +174,11 @@ class PBGA:
     def breed(self) -> Population:
         """The next generation from :attr:`population` and :attr:`errors`: elites, then
         offspring of the per-output neutral selection."""
+        return self._breed()[0]
+
+    def _breed(self) -> tuple[Population, torch.Tensor]:
+        """:meth:`breed`'s generation, and the individuals ``[E]`` whose copies are its
+        first rows (the elites)."""
         if self.errors is None:
             raise RuntimeError("breed() needs errors: call step() first")
         errors, patterns = self.errors, self.population.output_patterns()
@@ -186,12 +203,13 @@ class PBGA:
         )
         offspring = reproduce(self.population, parents, self.config, self.generator)
         kept = self.population[elites.indices]
-        return Population(
+        population = Population(
             self.arch,
             torch.cat([kept.promoters, offspring.promoters]),
             torch.cat([kept.genes, offspring.genes]),
             None if kept.mutation_scales is None else torch.cat([kept.mutation_scales, offspring.mutation_scales]),
         )
+        return population, elites.indices
 
     def evaluate(self, fitness: Fitness, population: Population | None = None) -> torch.Tensor:
         """Errors ``[P, n_outputs]`` of ``population`` (default: the current one), +inf
@@ -225,16 +243,23 @@ class PBGA:
         return mask_unexpressed(errors.to(population.genes.dtype), patterns)
 
     def refine(
-        self, memory: ShortTermMemory, population: Population, errors: torch.Tensor
-    ) -> tuple[Population, torch.Tensor]:
+        self,
+        memory: ShortTermMemory,
+        population: Population,
+        errors: torch.Tensor,
+        adam: AdamState | None = None,
+    ) -> tuple[Population, torch.Tensor, AdamState | None]:
         """Gradient refinement (:func:`pbga_torch.core.refinement.refine`) of the
         ``refined`` individuals of ``population`` on ``memory``.
 
         Args:
             errors: ``[P, n_outputs]`` of ``population`` on ``memory``.
+            adam: Adam's state of every individual to go on from (None: fresh).
 
         Returns:
-            the population with the refined genes in place, and its errors ``[P, n_outputs]``.
+            the population with the refined genes in place, its errors ``[P, n_outputs]``,
+            and ``adam`` with the refined individuals' states where their descents ended
+            (None when ``adam`` is None).
         """
         if self.config.refined == Refined.elites:
             finite = torch.isfinite(errors).any(0)
@@ -242,16 +267,17 @@ class PBGA:
         else:
             rows = torch.arange(len(population), device=self.device)
         genes = population.genes
-        refined_genes, refined_errors = refine(
+        refined_genes, refined_errors, ended = refine(
             population[rows],
             *self.memory_pairs(memory),
             self.config.refinement_steps,
             self.config.refinement_rate,
             self.config.eval_budget_bytes,
+            None if adam is None else adam[rows],
         )
         genes, errors = genes.clone(), errors.clone()
         genes[rows], errors[rows] = refined_genes, refined_errors
-        return population.with_genes(genes), errors
+        return population.with_genes(genes), errors, None if adam is None else adam.with_rows(rows, ended)
 
     def _check_memory(self, memory: ShortTermMemory) -> None:
         if (memory.n_inputs, memory.n_outputs) != (self.arch.n_inputs, self.arch.n_outputs):
@@ -317,6 +343,7 @@ class PBGA:
             "memory": None if self.memory is None else self.memory.state_dict(),
             "learned_genes": learned,
             "scaling": None if self.scaling is None else self.scaling.state_dict(),
+            "adam": None if self.adam is None else self.adam.state_dict(),
         }
 
     def load_state_dict(self, state: dict[str, Any], strict: bool = True) -> None:
@@ -380,5 +407,7 @@ class PBGA:
         self.scaling = (
             None if scaling is None else MemoryScaling.from_state_dict(scaling, self.device, self.config.torch_dtype)
         )
+        adam = state.get("adam")
+        self.adam = None if adam is None else AdamState.from_state_dict(adam, self.device, self.config.torch_dtype)
         self.generation = int(state["generation"])
         self.generator.set_state(state["generator"])

@@ -28,7 +28,7 @@ def expressed_gene_mask(population: pb.Population) -> torch.Tensor:
 def test_refinement_changes_only_expressed_genes_and_lowers_the_error():
     population = random_population(ARCH, 50, seed=1)
     x, y = stream(30)
-    genes, errors = refine(population, x, y, steps=20, rate=0.01, budget_bytes=BUDGET)
+    genes, errors, _ = refine(population, x, y, steps=20, rate=0.01, budget_bytes=BUDGET)
     used = expressed_gene_mask(population)
     # Introns (unexpressed units, connections from them) come out exactly as they went in.
     assert torch.equal(genes[~used], population.genes[~used])
@@ -49,12 +49,12 @@ def test_refinement_changes_only_expressed_genes_and_lowers_the_error():
 def test_refinement_of_a_batch_is_that_of_each_individual_alone_and_ignores_chunking():
     population = random_population(ARCH, 12, seed=2)
     x, y = stream(20)
-    together, errors = refine(population, x, y, steps=5, rate=0.02, budget_bytes=BUDGET)
-    chunked, chunked_errors = refine(population, x, y, steps=5, rate=0.02, budget_bytes=1)
+    together, errors, _ = refine(population, x, y, steps=5, rate=0.02, budget_bytes=BUDGET)
+    chunked, chunked_errors, _ = refine(population, x, y, steps=5, rate=0.02, budget_bytes=1)
     torch.testing.assert_close(chunked, together)
     torch.testing.assert_close(chunked_errors, errors)
     for k in (0, 5, 11):
-        alone, _ = refine(population[k : k + 1], x, y, steps=5, rate=0.02, budget_bytes=BUDGET)
+        alone, _, _ = refine(population[k : k + 1], x, y, steps=5, rate=0.02, budget_bytes=BUDGET)
         torch.testing.assert_close(alone[0], together[k])
 
 
@@ -64,6 +64,47 @@ def run(config: pb.PBGAConfig, generations: int, seed: int = 0) -> pb.PBGA:
     for _ in range(generations):
         engine.step(memory)
     return engine
+
+
+def test_a_fresh_descent_is_torch_adam_and_a_carried_state_continues_it():
+    """From a fresh state, refinement is ``torch.optim.Adam`` on the summed expressed errors;
+    and 6 steps then 6 more from the state where the first 6 ended are the 12 steps of one
+    descent (each individual counts its own steps in Adam's bias corrections)."""
+    population = random_population(ARCH, 6, seed=4)
+    x, y = stream(20)
+    genes, _, state = refine(population, x, y, steps=6, rate=0.02, budget_bytes=BUDGET)
+    reference = population.genes.clone().requires_grad_(True)
+    optimizer = torch.optim.Adam([reference], lr=0.02)
+    expressed = population.output_patterns().float()
+    for _ in range(6):
+        optimizer.zero_grad()
+        predictions = pb.Phenotype(population.with_genes(reference)).units_by_samples(x)  # [P, n_outputs, B]
+        ((predictions - y.T).square().mean(2) * expressed).sum().backward()
+        optimizer.step()
+    torch.testing.assert_close(genes, reference.detach(), rtol=1e-5, atol=1e-6)
+    assert torch.equal(state.steps, torch.full((6,), 6.0))
+    whole, whole_errors, whole_state = refine(population, x, y, steps=12, rate=0.02, budget_bytes=BUDGET)
+    halves, halves_errors, halves_state = refine(
+        population.with_genes(genes), x, y, steps=6, rate=0.02, budget_bytes=BUDGET, state=state
+    )
+    torch.testing.assert_close(halves, whole, rtol=1e-5, atol=1e-6)
+    torch.testing.assert_close(halves_errors, whole_errors)
+    torch.testing.assert_close(halves_state.second, whole_state.second)
+    fresh_again, _, _ = refine(population.with_genes(genes), x, y, steps=6, rate=0.02, budget_bytes=BUDGET)
+    assert not torch.allclose(fresh_again, whole, rtol=1e-5, atol=1e-6)  # the state matters
+
+
+def test_an_elite_carries_its_adam_state_and_offspring_start_fresh():
+    config = pb.PBGAConfig(population=30, refinement_steps=4)
+    engine = run(config, 5)
+    assert engine.adam is not None
+    steps = engine.adam.steps
+    # A lineage refined in several generations has taken 4 steps in each; a refined
+    # offspring 4; the others none.
+    assert set(steps.unique().tolist()) <= {0.0, 4.0, 8.0, 12.0, 16.0, 20.0}
+    assert (steps > 4).any()
+    assert int((steps > 0).sum()) <= 2 * ARCH.n_outputs  # this generation's refined, the last one's elites
+    assert pb.PBGA(ARCH, dataclasses.replace(config, inheritance="baldwinian"), seed=0).adam is None
 
 
 def test_lamarckian_refinement_writes_the_refined_genes_back_and_beats_evolution_alone():
