@@ -21,7 +21,7 @@ import json
 import math
 import statistics
 from collections import defaultdict
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -38,8 +38,15 @@ ORDER = tuple(LEARNERS)
 SMOOTHING = 5
 
 
-def load_runs(folders: Sequence[Path]) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+def load_runs(
+    folders: Sequence[Path], tags: Mapping[Path, str] | None = None
+) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
     """Every run of the ``result.json`` files under ``folders``, and each file's machine.
+
+    Args:
+        tags: a folder's tag is added to the names of its learners (``"pbga
+            refinement_steps=30 (fresh)"``), so that runs of the same settings made by
+            another version of the code sit beside them.
 
     Raises:
         ValueError: when no file is found, or two runs share a task, learner and seed.
@@ -50,7 +57,9 @@ def load_runs(folders: Sequence[Path]) -> tuple[list[dict[str, Any]], list[dict[
             result = json.loads(path.read_text())
             machines.append({"file": str(path), **result["machine"]})
             for run in result["runs"]:
-                run = {**run, "learner": variant_name(run["learner"], result["learner_settings"])}
+                name = variant_name(run["learner"], result["learner_settings"])
+                tag = (tags or {}).get(Path(folder))
+                run = {**run, "learner": name if tag is None else f"{name} ({tag})"}
                 key = (run["task"], run["learner"], run["seed"])
                 if key in seen:
                     raise ValueError(
@@ -281,9 +290,10 @@ def _finish(figure: Figure, axes: Any, task: str) -> Figure:
     return figure
 
 
-def write(folders: Sequence[Path], out: Path) -> list[Path]:
-    """Write ``suite.json``, ``suite.md`` and a figure per task into ``out``; returns the paths."""
-    runs, machines = load_runs(folders)
+def write(folders: Sequence[Path], out: Path, tags: Mapping[Path, str] | None = None) -> list[Path]:
+    """Write ``suite.json``, ``suite.md`` and a figure per task into ``out``; returns the
+    paths. ``tags``: as :func:`load_runs`."""
+    runs, machines = load_runs(folders, tags)
     out.mkdir(parents=True, exist_ok=True)
     paths = [out / "suite.json", out / "suite.md"]
     paths[0].write_text(json.dumps({"runs": runs, "machines": machines}) + "\n")
@@ -299,9 +309,21 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("folders", type=Path, nargs="+", help="sweep folders holding result.json files")
     parser.add_argument("--out", type=Path, help="where to write (default: the first folder)")
+    parser.add_argument(
+        "--tag",
+        nargs=2,
+        action="append",
+        default=[],
+        metavar=("FOLDER", "TAG"),
+        help="add TAG to the names of FOLDER's learners (e.g. runs of another commit)",
+    )
     args = parser.parse_args(argv)
+    tags = {Path(folder): tag for folder, tag in args.tag}
+    unknown = set(tags) - set(args.folders)
+    if unknown:
+        parser.error(f"--tag names folders that are not given: {', '.join(sorted(map(str, unknown)))}")
     try:
-        paths = write(args.folders, args.out or args.folders[0])
+        paths = write(args.folders, args.out or args.folders[0], tags)
     except ValueError as error:
         parser.error(str(error))
     print((paths[1]).read_text())

@@ -268,6 +268,20 @@ def test_the_report_sets_a_learner_with_other_engine_settings_beside_it(tmp_path
     assert "| task | pbga | pbga refinement_steps=2 |" in (out / "suite.md").read_text()
 
 
+def test_the_report_tags_a_folder_to_set_the_same_settings_beside_themselves(tmp_path):
+    overrides = ("task.n_train=64", "task.n_test=64", "tensorboard=false")
+    job(tmp_path / "new", "shared_4x4", "pbga", 0, overrides)
+    job(tmp_path / "old", "shared_4x4", "pbga", 0, overrides)
+    out = tmp_path / "report"
+    with pytest.raises(ValueError, match="shared_4x4, learner pbga, seed 0 is in both"):
+        report.write([tmp_path / "new", tmp_path / "old"], out)
+    new, old = str(tmp_path / "new"), str(tmp_path / "old")
+    report.main([new, old, "--tag", old, "old", "--out", str(out)])
+    assert "| task | pbga | pbga (old) |" in (out / "suite.md").read_text()
+    with pytest.raises(SystemExit):
+        report.main([new, "--tag", old, "old"])
+
+
 def test_a_job_over_a_list_of_tasks_returns_their_geometric_mean(tmp_path):
     listed = ("tasks=[shared_4x4,same_inputs_2x2]", "tensorboard=false")
     result = job(tmp_path, "shared_4x4", "least_squares", 0, listed)
