@@ -571,14 +571,16 @@ def _log_iteration(logger: TensorBoardLogger, brain: MDB, iteration: Iteration) 
 
 
 def _status(record: IterationRecord, evaluation: Evaluation | None) -> str:
-    """World-model errors, satisfaction, wall time and real-time factor of an iteration."""
+    """World-model errors, satisfaction, wall time and real-time factor of an iteration,
+    and the success of the latest finished evaluation with the iteration it evaluated
+    (the workers play evaluations while the brain learns, so it may be a few behind)."""
     errors = ",".join(f"{e:.1e}" for e in record.world_model_best_error)
     text = (
         f"wm={errors} sat={record.satisfaction:.2f} {record.wall_time * 1e3:.0f}ms "
         f"rtf={record.simulated_time / record.wall_time:.1f}x"
     )
     if evaluation is not None and evaluation.success is not None:
-        text += f" success={evaluation.success:.2f}"
+        text += f" success={evaluation.success:.2f}@{evaluation.iteration}"
     return text
 
 

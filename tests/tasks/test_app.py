@@ -20,6 +20,7 @@ from tensorboard.backend.event_processing.event_accumulator import EventAccumula
 from pbga_torch.core.config import DType
 from pbga_torch.envs import pioneer
 from pbga_torch.mdb.config import Scorer
+from pbga_torch.mdb.evaluation import Evaluation
 from pbga_torch.tasks import mdb
 from pbga_torch.tasks.app import compose_config, task_module
 from pbga_torch.tasks.settings import ConfigError, run_config
@@ -301,6 +302,15 @@ def test_a_run_outside_a_terminal_logs_its_progress(tmp_path):
     lines = [line for line in (tmp_path / "pbga.log").read_text().splitlines() if "MDB hermes" in line]
     assert [re.search(r"MDB hermes (\d+)/3", line).group(1) for line in lines] == ["2", "3"]
     assert all("wm=" in line and "rtf=" in line for line in lines)
+
+
+def test_the_progress_line_names_the_iteration_its_success_comes_from():
+    """Evaluations finish while the brain learns on, so the success shown is that of the
+    latest finished one, with the iteration it evaluated."""
+    record = mdb.IterationRecord(40, 0.05, 0.04, 0.5, 0.5, [1e-3, 2e-3], 0.01, 0.6, {})
+    evaluation = Evaluation(20, 50, 0.42, 0.5, 3, 80.0, 0, (0.3, 0.55), (0.45, 0.55))
+    assert mdb._status(record, evaluation) == "wm=1.0e-03,2.0e-03 sat=0.50 50ms rtf=10.0x success=0.42@20"
+    assert mdb._status(record, None) == "wm=1.0e-03,2.0e-03 sat=0.50 50ms rtf=10.0x"
 
 
 @pytest.mark.slow
