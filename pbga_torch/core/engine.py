@@ -137,8 +137,6 @@ class PBGA:
                 learned, errors, adam = self.refine(fitness, population, errors, adam)
                 if self.config.inheritance == Inheritance.lamarckian:
                     population = learned
-                else:
-                    adam = None
         except Exception:
             # A failed step (bad fitness, bad memory) leaves the engine as it was.
             self.generator.set_state(generator_state)

@@ -120,17 +120,19 @@ def refine(
         genes ``[K, n_genes]`` after refinement, their errors ``[K, n_outputs]`` (+inf
         where an output is not expressed) and Adam's state where each descent ended.
     """
-    state = AdamState.fresh(population.genes) if state is None else state
     genes = torch.empty_like(population.genes)
     errors = genes.new_empty(len(population), population.arch.n_outputs)
-    ended = AdamState.fresh(genes)
+    # Each chunk's descent updates its rows of this copy in place (slices are views).
+    ended = (
+        AdamState.fresh(genes)
+        if state is None
+        else AdamState(state.first.clone(), state.second.clone(), state.steps.clone())
+    )
     # Autograd keeps about three activations per layer, as the evaluation's estimate does.
     chunk = evaluation_chunk(population, inputs.shape[0], budget_bytes // 2)
     for start in range(0, len(population), chunk):
         rows = slice(start, start + chunk)
-        part = AdamState(state.first[rows].clone(), state.second[rows].clone(), state.steps[rows].clone())
-        genes[rows], errors[rows] = _refine_chunk(population[rows], inputs, targets, steps, rate, part)
-        ended.first[rows], ended.second[rows], ended.steps[rows] = part.first, part.second, part.steps
+        genes[rows], errors[rows] = _refine_chunk(population[rows], inputs, targets, steps, rate, ended[rows])
     return genes, mask_unexpressed(errors, population.output_patterns()), ended
 
 

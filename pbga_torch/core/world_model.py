@@ -51,6 +51,7 @@ class ModuleNetwork(nn.Module):
         # The genes of one individual are a few hundred numbers: indexed and multiplied in
         # numpy, where an operation costs a microsecond rather than torch's several (the
         # same IEEE products, so the same weights), and handed to torch once per layer.
+        device = population.device
         genes = population.genes[individual].cpu().numpy()
         promoters = population.promoters[individual].tolist()
         upstream = list(range(arch.n_inputs))
@@ -73,7 +74,6 @@ class ModuleNetwork(nn.Module):
             if len(units) == 0:
                 weight = np.zeros((1, weight.shape[1]), dtype=genes.dtype)
                 bias = np.zeros(1, dtype=genes.dtype)
-            device = population.device
             layers.append(ExpressedLinear(torch.from_numpy(weight).to(device), torch.from_numpy(bias).to(device)))
             upstream_empty = len(units) == 0
             upstream = units
