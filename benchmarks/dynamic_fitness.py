@@ -172,7 +172,7 @@ def around_switches(errors: torch.Tensor, period: int) -> torch.Tensor:
 def study(settings: Settings, progress: Callable[[str], None] = print) -> dict[str, Any]:
     """Every schedule, variant and seed. Returns per-seed metrics and curves."""
     arch = pb.Architecture(n_inputs=2, hidden=settings.hidden, n_outputs=2)
-    base = pb.PBGAConfig(population=settings.population)
+    base = pb.PBGAConfig(population=settings.population, refinement_steps=0)  # evolution alone
     results: dict[str, Any] = {"settings": dataclasses.asdict(settings), "functions": list(FUNCTIONS), "schedules": {}}
     for kind in SCHEDULES:
         per_variant: dict[str, Any] = {}

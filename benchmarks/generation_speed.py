@@ -7,8 +7,10 @@ loop and a plain batched forward pass of the same shapes, measured in the same r
 Architecture 6-8-8-4, a short-term memory of 200 pairs. Each population size runs in a
 fresh subprocess so that its peak resident memory (ru_maxrss above the interpreter with
 torch loaded, taken after three engine steps and before the baselines run) is its own.
-Ratios: generation / plain forward (the aim is <= 1.5 at P = 1 000) and naive loop /
-generation (the aim is >= 30).
+The generation is evolution alone (``refinement_steps=0``), which the loop and the forward
+pass match; the default generation, with ``PBGAConfig``'s 30 refinement steps on the
+elites, is timed beside it. Ratios: generation / plain forward (the aim is <= 1.5 at
+P = 1 000) and naive loop / generation (the aim is >= 30).
 """
 
 from __future__ import annotations
@@ -104,12 +106,15 @@ def measure(size: int, repeats: int) -> dict:
     y = torch.rand(MEMORY, ARCH.n_outputs, generator=generator)
     memory = pb.ShortTermMemory(MEMORY, ARCH.n_inputs, ARCH.n_outputs)
     memory.add(x, y)
-    config = pb.PBGAConfig(population=size)
+    config = pb.PBGAConfig(population=size, refinement_steps=0)
     engine = pb.PBGA(ARCH, config, seed=0)
     for _ in range(3):
         engine.step(memory)
     # The engine's own peak, before the baselines allocate their (unchunked) activations.
     engine_peak_mib = (resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - base_rss) / 1024
+    refined = pb.PBGA(ARCH, pb.PBGAConfig(population=size), seed=0)
+    for _ in range(3):
+        refined.step(memory)
     patterns = engine.population.output_patterns()
     weights = selection.participation_weights(patterns)
     ranked = selection.ranking_errors(engine.errors, patterns)
@@ -129,6 +134,7 @@ def measure(size: int, repeats: int) -> dict:
     row |= median_times(
         {
             "generation_ms": lambda: engine.step(memory),
+            "default_generation_ms": lambda: refined.step(memory),
             "evaluation_ms": lambda: memory_errors(engine.population, x, y, config.eval_budget_bytes),
             "selection_ms": select,
             "variation_ms": lambda: reproduce(engine.population, parents, config, engine.generator),
@@ -164,9 +170,10 @@ def main() -> None:
     )
     print(
         "| P | generation ms | evaluation ms | selection ms | variation ms | plain forward ms "
-        "| generation / forward | naive loop ms | naive / generation | engine peak MiB |"
+        "| generation / forward | naive loop ms | naive / generation | engine peak MiB "
+        "| default generation ms (refined) |"
     )
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for size in args.sizes:
         out = subprocess.run(
             [sys.executable, __file__, "--single", str(size), "--repeats", str(args.repeats)],
@@ -181,7 +188,7 @@ def main() -> None:
             f"| {size:,} | {r['generation_ms']:.2f} | {r['evaluation_ms']:.2f} | {r['selection_ms']:.2f} "
             f"| {r['variation_ms']:.2f} | {r['plain_forward_ms']:.2f} "
             f"| {r['generation_ms'] / r['plain_forward_ms']:.2f} "
-            f"| {naive} | {speedup} | {r['peak_rss_mib']:.0f} |",
+            f"| {naive} | {speedup} | {r['peak_rss_mib']:.0f} | {r['default_generation_ms']:.2f} |",
             flush=True,
         )
 

@@ -89,7 +89,7 @@ def engine_soak(generations: int) -> dict[str, Any]:
 def mdb_soak(iterations: int) -> dict[str, Any]:
     env = gym.make("pbga_torch/Hermes-v0")
     body = Body((0, 1), 1, hermes.satisfaction, circular=(1,), success="reached")
-    brain = MDB(body, 11, MDBConfig(iterations=iterations), pb.PBGAConfig(), seed=0)
+    brain = MDB(body, 11, MDBConfig(iterations=iterations), pb.PBGAConfig(refinement_steps=0), seed=0)
     robot = Robot(env, body, seed=0)
     return soak(lambda: brain.iterate(robot), iterations, max(10, iterations // 10))
 

@@ -15,3 +15,8 @@ mutation_scale: 0.5
 mutation_adaptation: 0.0
 promoter_mutation_rate: 0.01
 tournament_size: 2
+# Evolution alone: gradient refinement, on in PBGAConfig since the suite chose it, fits the
+# MDB's and the replay's small online memories rather than the world (MDB obstacle task:
+# mean success 0.21 against 0.45; replay at stride 1: 0.00444 against 0.00397; README
+# "Where it stands"). `pbga pbga.refinement_steps=30` switches it on.
+refinement_steps: 0

@@ -37,8 +37,11 @@ class PBGAConfig:
     The operators' defaults (``init_scale`` to ``tournament_size``) were chosen by an
     Optuna sweep over the world-model task suite (``benchmarks/suite``, README "Tuned
     defaults"): 40 trials on seeds 0 and 1, checked with each task left out and on
-    seeds 2-4. The ``pbga`` app's tasks keep the settings they were measured with
-    (``configs/pbga/default.yaml``).
+    seeds 2-4. Gradient refinement is on (``refinement_steps=30``) because on that suite
+    it lowers the error about 3x at equal learning time, on held-out seeds too (README
+    "Where it stands"). The ``pbga`` app's tasks keep the settings they were measured
+    with (``configs/pbga/default.yaml``: evolution alone, whose online world models
+    refinement fits to their small memories).
 
     Attributes:
         population: number of individuals P (>= 2).
@@ -74,8 +77,8 @@ class PBGAConfig:
             (:mod:`pbga_torch.core.selection`). Needs ``population`` > the outputs.
         refinement_steps: gradient refinement (:mod:`pbga_torch.core.refinement`): Adam
             steps per generation on the expressed genes of the ``refined`` individuals, over
-            the short-term memory, after they are evaluated (>= 0; 0, evolution alone,
-            turns it off). With Lamarckian inheritance an elite keeps its Adam state into
+            the short-term memory, after they are evaluated (>= 0; 0 turns it off, for
+            evolution alone). With Lamarckian inheritance an elite keeps its Adam state into
             the next generation, so its descent goes on where it stopped. It needs a
             memory: a fitness function gives no gradient, and refinement is not used with one.
         refinement_rate: Adam's step size for the refinement (> 0).
@@ -107,7 +110,7 @@ class PBGAConfig:
     tournament_size: int = setting(6, Integer(low=1))
     selection: Selection = setting(Selection.per_output, OneOf(Selection))
     elitism: bool = setting(True, Flag())
-    refinement_steps: int = setting(0, Integer(low=0))
+    refinement_steps: int = setting(30, Integer(low=0))
     refinement_rate: float = setting(0.01, POSITIVE)
     refined: Refined = setting(Refined.elites, OneOf(Refined))
     inheritance: Inheritance = setting(Inheritance.lamarckian, OneOf(Inheritance))

@@ -150,7 +150,11 @@ class MDB:
         body: what the brain knows of the robot.
         obs_dim: width of the robot's observation.
         config: the loop's settings.
-        pbga: settings of each of the three PBGA engines.
+        pbga: settings of each of the three PBGA engines. The ``pbga`` app passes
+            ``configs/pbga/default.yaml``'s, with evolution alone (``refinement_steps=0``):
+            ``PBGAConfig``'s default gradient refinement fits a small online memory closely
+            enough that, with ``surprise_threshold``, unchanged surroundings look like a
+            changed world (docs/mdb.md).
         seed: seed of the engines' and the brain's generators.
         device: where the populations and memories live.
     """

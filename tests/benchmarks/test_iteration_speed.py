@@ -16,4 +16,6 @@ def test_each_variant_gets_a_row_with_its_real_time_factor(capsys):
     for row in rows[2:]:
         threads, iteration, *parts, factor = row.strip("| ").split(" | ")[1:]
         assert threads == "1" and len(parts) == 5 and float(factor.rstrip("x")) > 0
-        assert all(float(p) >= 0 for p in parts) and sum(map(float, parts)) <= 1.01 * float(iteration) + 0.2
+        # Parts of the iteration: medians taken part by part can sum a little above the
+        # iteration's median, but not to a part counted twice.
+        assert all(float(p) >= 0 for p in parts) and sum(map(float, parts)) <= 1.2 * float(iteration) + 0.5

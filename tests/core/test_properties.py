@@ -20,8 +20,12 @@ def architectures(draw) -> pb.Architecture:
     return pb.Architecture(draw(st.integers(1, 4)), hidden, draw(st.integers(1, 3)))
 
 
+#: Refinement steps of the drawn engines: evolution alone, or a few gradient steps.
+REFINEMENT_STEPS = st.sampled_from([0, 3])
+
+
 @st.composite
-def engines(draw) -> tuple[pb.PBGA, pb.ShortTermMemory]:
+def engines(draw, refinement_steps=REFINEMENT_STEPS) -> tuple[pb.PBGA, pb.ShortTermMemory]:
     arch = draw(architectures())
     dtype = draw(st.sampled_from(["float32", "float64"]))
     config = pb.PBGAConfig(
@@ -30,6 +34,7 @@ def engines(draw) -> tuple[pb.PBGA, pb.ShortTermMemory]:
         crossover_rate=draw(st.floats(0.0, 1.0, allow_subnormal=False)),
         promoter_crossover_rate=draw(st.floats(0.0, 1.0, allow_subnormal=False)),
         promoter_mutation_rate=draw(st.floats(0.0, 0.5, allow_subnormal=False)),
+        refinement_steps=draw(refinement_steps),
         dtype=dtype,
     )
     engine = pb.PBGA(arch, config, seed=draw(st.integers(0, 2**16)))
@@ -87,8 +92,9 @@ def test_the_genes_of_unexpressed_units_do_not_change_the_outputs(case):
 
 
 @FAST
-@given(engines())
+@given(engines(refinement_steps=st.just(0)))
 def test_the_best_expresser_of_every_output_survives_unchanged(case):
+    # Evolution alone: with refinement an elite is kept, then refined (tests/core/test_refinement.py).
     engine, memory = case
     engine.step(memory)
     before, errors = engine.population.clone(), engine.errors.clone()

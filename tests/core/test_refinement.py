@@ -108,7 +108,7 @@ def test_an_elite_carries_its_adam_state_and_offspring_start_fresh():
 
 
 def test_lamarckian_refinement_writes_the_refined_genes_back_and_beats_evolution_alone():
-    base = pb.PBGAConfig(population=60)
+    base = pb.PBGAConfig(population=60, refinement_steps=0)
     alone = run(base, 30)
     refined = run(dataclasses.replace(base, refinement_steps=10, refinement_rate=0.02), 30)
     assert refined.learned is refined.population

@@ -44,8 +44,10 @@ def test_constant_columns_keep_their_own_units():
     assert scaling.target_span[0] == 1.0 and scaling.targets(y)[0, 0] == MARGIN
 
 
-def evolved(x: torch.Tensor, y: torch.Tensor, scaling: str, generations: int = 60) -> pb.PBGA:
-    engine = pb.PBGA(ARCH, pb.PBGAConfig(population=100, scaling=scaling), seed=0)
+def evolved(
+    x: torch.Tensor, y: torch.Tensor, scaling: str, generations: int = 60, refinement_steps: int = 30
+) -> pb.PBGA:
+    engine = pb.PBGA(ARCH, pb.PBGAConfig(population=100, scaling=scaling, refinement_steps=refinement_steps), seed=0)
     memory = memory_of(x, y)
     for _ in range(generations):
         engine.step(memory)
@@ -69,10 +71,12 @@ def test_an_engine_learns_pairs_in_the_users_units_and_its_model_answers_in_them
 
 def test_a_scaled_evolution_does_not_depend_on_the_units():
     """The same pairs in other units (inputs x 900 + 100, targets x 10 + 10 and x 2 - 5)
-    give the same evolution: the same promoters, and errors equal to rounding."""
+    give the same evolution: the same promoters, and errors equal to rounding. Evolution
+    alone: Adam's steps, from gradients that differ by rounding, would let selection part
+    the two runs at the first near tie."""
     x, y = stream(120)
-    unit = evolved(x, y, "memory", 30)
-    other = evolved(*in_user_units(), "memory", 30)
+    unit = evolved(x, y, "memory", 30, refinement_steps=0)
+    other = evolved(*in_user_units(), "memory", 30, refinement_steps=0)
     assert torch.equal(unit.population.promoters, other.population.promoters)
     torch.testing.assert_close(unit.errors, other.errors, rtol=1e-3, atol=1e-6)
 
