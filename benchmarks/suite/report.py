@@ -53,12 +53,12 @@ def load_runs(
     """
     runs, machines, seen = [], [], {}
     for folder in folders:
+        tag = (tags or {}).get(Path(folder))
         for path in sorted(Path(folder).rglob("result.json")):
             result = json.loads(path.read_text())
             machines.append({"file": str(path), **result["machine"]})
             for run in result["runs"]:
                 name = variant_name(run["learner"], result["learner_settings"])
-                tag = (tags or {}).get(Path(folder))
                 run = {**run, "learner": name if tag is None else f"{name} ({tag})"}
                 key = (run["task"], run["learner"], run["seed"])
                 if key in seen:

@@ -1,6 +1,7 @@
 """Scaling by the memory's statistics (pbga_torch/core/scaling.py, PBGAConfig.scaling)."""
 
 import io
+from typing import Any
 
 import numpy as np
 import onnxruntime
@@ -44,10 +45,9 @@ def test_constant_columns_keep_their_own_units():
     assert scaling.target_span[0] == 1.0 and scaling.targets(y)[0, 0] == MARGIN
 
 
-def evolved(
-    x: torch.Tensor, y: torch.Tensor, scaling: str, generations: int = 60, refinement_steps: int = 30
-) -> pb.PBGA:
-    engine = pb.PBGA(ARCH, pb.PBGAConfig(population=100, scaling=scaling, refinement_steps=refinement_steps), seed=0)
+def evolved(x: torch.Tensor, y: torch.Tensor, scaling: str, generations: int = 60, **settings: Any) -> pb.PBGA:
+    """An engine of PBGAConfig's defaults but ``settings``, evolved on the pairs."""
+    engine = pb.PBGA(ARCH, pb.PBGAConfig(population=100, scaling=scaling, **settings), seed=0)
     memory = memory_of(x, y)
     for _ in range(generations):
         engine.step(memory)
