@@ -49,7 +49,8 @@ hydra:
       _target_: optuna.samplers.TPESampler
       seed: 0
       n_startup_trials: 10
-    # PBGAConfig fields (learner.config.*, see conf/learner/pbga.yaml).
+    # PBGAConfig fields (learner.config.*, see conf/learner/pbga.yaml; "+" adds those it
+    # does not list).
     params:
       learner.config.mutation_rate: interval(0.01, 0.5)
       learner.config.mutation_scale: tag(log, interval(0.02, 2.0))
@@ -58,3 +59,5 @@ hydra:
       learner.config.promoter_mutation_rate: tag(log, interval(0.001, 0.1))
       learner.config.tournament_size: range(1, 8)
       learner.config.mutation_adaptation: interval(0.0, 0.5)
+      +learner.config.refinement_steps: range(0, 60)
+      +learner.config.refinement_rate: tag(log, interval(0.001, 0.1))
