@@ -8,7 +8,10 @@
 # 9 tasks x 2 seeds x 5 s: about 100 s a trial on one core. Change the scale on the
 # command line (hydra.sweeper.n_trials=100 'budgets=[20.0]' 'seeds=[0,1,2]').
 # `python -m benchmarks.suite.tune_report` checks the best trial on held-out seeds and
-# with each task left out of the choice in turn.
+# with each task left out of the choice in turn. With refinement on, a task's error moves
+# more between seeds than between good settings: the 2026-12-21 sweep's best trials
+# halved the error on seeds 0-1 and lost to the defaults on seeds 2-4 (docs/studies.md
+# section 5), so give a tune that is to choose defaults more seeds ('seeds=[0,1,2,3]').
 defaults:
   - suite
   - override task: null
