@@ -42,8 +42,7 @@ class MDBConfig:
             the memory then holds the changes as targets); False: the next perception
             itself, as in the paper. On by default: its rollouts drift far less (Hermes's
             16-step error 0.001-0.013 against 0.04-0.05 for the distance) and the runs
-            reach their objectives more steadily (docs/mdb.md; measured at ``horizon``
-            16, the default then).
+            reach their objectives more steadily (docs/mdb.md).
         memory_capacity: action-perception pairs kept in the short-term memory (>= 1);
             the satisfaction memory keeps as many.
         memory_policy: what a new pair replaces in a full memory, ``"fifo"`` or ``"diverse"``.
@@ -71,14 +70,14 @@ class MDBConfig:
             30 of 50 episodes against 18), 1.00 against 0.98-1.00 on the paper's task;
             Pioneer's satisfaction 0.47 against 0.50 (seeds 0-9; docs/mdb.md).
         horizon: steps a candidate strategy is rolled forward in the world model (>= 1).
-            1 (the default since 2026-12-21; 16 before) scores each candidate on the
-            satisfaction of the perception its action leads to, which the one-step world
-            model predicts far better than it predicts 16 steps (docs/mdb.md "The rollout
-            horizon"). Measured side by side on seeds 0-9, with obstacles the success
-            after 200 iterations is 0.49 against 0.35 at 16, the paper's task reaches 1.00
-            on every seed from iteration 20-40 (60 at 16), Pioneer's satisfaction is
-            level within its spread (0.35 against 0.44 on seeds 0-4; neither follows the
-            wall), and a Hermes iteration takes 0.68x the time.
+            1 scores each candidate on the perception its action leads to, which the
+            one-step world model predicts far better than 16 steps; measured side by
+            side (docs/mdb.md "The rollout horizon"), it reaches the objective past
+            obstacles more often (success 0.49 against 0.35 on seeds 0-9, with more
+            collisions, 25.7 of 50 against 20.0), is level on the paper's task and on
+            Pioneer, and takes 0.68x the time an iteration; but with the steering
+            mirrored mid-run it recovers worse (0.75 success over the mirrored phase
+            against 0.97, seeds 0-4), so 16 stays the default.
         start_perceptions: remembered perceptions each candidate starts from (>= 1).
         scorer: what scores the predicted perceptions: ``"satisfaction"`` (the robot's
             satisfaction function on the predicted observation) or ``"internal_model"``
@@ -113,7 +112,7 @@ class MDBConfig:
     surprise_threshold: float | None = setting(10.0, Maybe(Real(1.0, low_open=True)))
     surprise_window: int = setting(10, Integer(low=2))
     strategy_population: int = setting(100, Integer(low=3))
-    horizon: int = setting(1, Integer(low=1))
+    horizon: int = setting(16, Integer(low=1))
     start_perceptions: int = setting(16, Integer(low=1))
     scorer: Scorer = setting(Scorer.satisfaction, OneOf(Scorer))
     exploration: float = setting(0.5, PROBABILITY)
