@@ -3,12 +3,13 @@ it intact, and the leftover of the interrupted write is cleared by the next one.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
+import multiprocessing
 import random
 import signal
-import subprocess
-import sys
 import time
+from multiprocessing.connection import Connection
 from pathlib import Path
 
 import pytest
@@ -16,25 +17,29 @@ import torch
 
 from pbga_torch.tasks.checkpoints import FOLDER, TEMPORARY, checkpoint_paths, load_latest, save_checkpoint
 
-#: Writes checkpoints 1, 2, ... of about 16 MB each (tens of ms to write and fsync), one
-#: after the other, each holding a checksum of its payload, and prints each number once the
-#: write has returned.
-WRITER = """
-import hashlib
-import sys
-import torch
-from pbga_torch.tasks.checkpoints import save_checkpoint
-run_dir, start = sys.argv[1], int(sys.argv[2])
-payload = torch.randn(4_000_000, generator=torch.Generator().manual_seed(start))
-digest = hashlib.sha256(payload.numpy().tobytes()).hexdigest()
-for iteration in range(start, start + 10_000):
-    save_checkpoint(run_dir, iteration, {"payload": payload, "sha256": digest}, keep=2)
-    print(iteration, flush=True)
-"""
-
 
 def sha256(tensor: torch.Tensor) -> str:
     return hashlib.sha256(tensor.numpy().tobytes()).hexdigest()
+
+
+def write_checkpoints(run_dir: Path, start: int, written: Connection) -> None:
+    """Writes checkpoints ``start``, ``start + 1``, ... of about 16 MB each (tens of ms to
+    write and fsync), one after the other, each holding a checksum of its payload, and
+    sends each number through ``written`` once the write has returned."""
+    payload = torch.randn(4_000_000, generator=torch.Generator().manual_seed(start))
+    digest = sha256(payload)
+    for iteration in range(start, start + 10_000):
+        save_checkpoint(run_dir, iteration, {"payload": payload, "sha256": digest}, keep=2)
+        written.send(iteration)
+
+
+@pytest.fixture(scope="module")
+def writers() -> multiprocessing.context.BaseContext:
+    """Writer processes forked from a server that has imported torch once, so that each
+    of the test's 20 writers starts in milliseconds rather than seconds."""
+    context = multiprocessing.get_context("forkserver")
+    context.set_forkserver_preload(["torch", "pbga_torch.tasks.checkpoints", __name__])
+    return context
 
 
 def intact(path: Path) -> bool:
@@ -43,7 +48,7 @@ def intact(path: Path) -> bool:
 
 
 @pytest.mark.slow
-def test_sigkill_during_checkpoint_writes_leaves_the_finished_checkpoints_intact(tmp_path):
+def test_sigkill_during_checkpoint_writes_leaves_the_finished_checkpoints_intact(tmp_path, writers):
     """20 SIGKILLs of a process that does nothing but write checkpoints, so most of them
     land inside a write (seen from its temporary file left behind). After each: every file
     under a checkpoint's name reads back whole, the newest is the last write that returned
@@ -53,14 +58,19 @@ def test_sigkill_during_checkpoint_writes_leaves_the_finished_checkpoints_intact
     folder = tmp_path / FOLDER
     last_done, mid_write = 0, 0
     for _ in range(20):
-        writer = subprocess.Popen(
-            [sys.executable, "-c", WRITER, str(tmp_path), str(last_done + 1)], stdout=subprocess.PIPE, text=True
-        )
-        last_done = int(writer.stdout.readline())  # wait for one finished write
+        received, written = writers.Pipe(duplex=False)
+        writer = writers.Process(target=write_checkpoints, args=(tmp_path, last_done + 1, written))
+        writer.start()
+        written.close()
+        last_done = received.recv()  # wait for one finished write
         time.sleep(rng.uniform(0.0, 0.15))
-        writer.send_signal(signal.SIGKILL)
-        finished, _ = writer.communicate()
-        last_done = max([last_done, *map(int, finished.split())])
+        writer.kill()
+        writer.join()
+        assert writer.exitcode == -signal.SIGKILL
+        with contextlib.suppress(EOFError):  # the writes that returned before the kill
+            while received.poll():
+                last_done = max(last_done, received.recv())
+        received.close()
         leftovers = [p for p in folder.iterdir() if p.name.startswith(TEMPORARY)]
         mid_write += bool(leftovers)
         paths = checkpoint_paths(tmp_path)
