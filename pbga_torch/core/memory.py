@@ -82,6 +82,12 @@ class ShortTermMemory:
         """Stored targets, ``[len, n_outputs]`` (a view)."""
         return self._targets[: self._size]
 
+    @property
+    def added_at(self) -> torch.Tensor:
+        """``[len]`` long: when each stored pair was written, in the order of :attr:`inputs`;
+        a pair written later has a larger number (the newest, the largest)."""
+        return self._stamps[: self._size].clone()
+
     def add(self, inputs: torch.Tensor, targets: torch.Tensor) -> None:
         """Store one pair (``[n_inputs]``, ``[n_outputs]``) or a batch
         (``[B, n_inputs]``, ``[B, n_outputs]``).

@@ -167,6 +167,15 @@ def test_keep_newest_keeps_the_last_pairs_in_order_and_fifo_goes_on_from_them():
         memory.keep_newest(-1)
 
 
+def test_added_at_counts_the_pairs_in_the_order_they_came():
+    memory = pb.ShortTermMemory(capacity=3, n_inputs=3, n_outputs=2, policy="fifo")
+    x, y = pairs(5)
+    memory.add(x[:3], y[:3])
+    memory.add(x[3:], y[3:])  # the ring wrapped: slots hold pairs 3, 4, 2
+    assert memory.added_at.tolist() == [3, 4, 2]
+    assert rows(memory.inputs[memory.added_at.argmax()][None]) == rows(x[4:5])
+
+
 def test_keep_newest_in_a_diverse_memory_keeps_the_pairs_written_last():
     memory = pb.ShortTermMemory(capacity=3, n_inputs=3, n_outputs=2, policy="diverse")
     x, y = pairs(3)
