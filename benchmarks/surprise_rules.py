@@ -22,7 +22,8 @@ perceptions; tested, as the brain does, once the memory holds 5 windows of pairs
 - ``memory_median``: over the median error over the memory;
 - ``older_mean`` / ``older_median``: over the mean / median error on the memory's pairs
   older than the window, so that the new pairs do not raise their own reference;
-- ``lowest_of_20``: over the lowest ``memory_mean`` reference of the last 20 evolutions;
+- ``lowest_of_20``: over the lowest ``memory_mean`` reference of the last 20 evolutions
+  at which the test ran;
 - ``exceedances``: how many of the window's errors exceed the 90th percentile of the
   errors on the older pairs (0-10).
 
@@ -153,7 +154,9 @@ def rule_values(records: list[dict[str, Any]]) -> tuple[list[int], dict[str, lis
             continue
         window = errors[t - WINDOW + 1 : t + 1]
         median = np.sort(window, 0)[(WINDOW - 1) // 2]  # the lower middle value, as torch's median
-        lowest = np.min([records[s]["mean"] for s in range(max(0, t - LOWEST_OF + 1), t + 1)], 0)
+        # the references of the last 20 evolutions at which the test ran
+        recent = range(max(0, t - LOWEST_OF + 1), t + 1)
+        lowest = np.min([records[s]["mean"] for s in recent if records[s]["size"] >= MEMORY_WINDOWS * WINDOW], 0)
         for rule, value in (
             ("memory_mean", ratio(median, r["mean"])),
             ("memory_median", ratio(median, r["median"])),
