@@ -70,14 +70,13 @@ class MDBConfig:
             30 of 50 episodes against 18), 1.00 against 0.98-1.00 on the paper's task;
             Pioneer's satisfaction 0.47 against 0.50 (seeds 0-9; docs/mdb.md).
         horizon: steps a candidate strategy is rolled forward in the world model (>= 1).
-            1 scores each candidate on the perception its action leads to, which the
-            one-step world model predicts far better than 16 steps; measured side by
-            side (docs/mdb.md "The rollout horizon"), it reaches the objective past
-            obstacles more often (success 0.49 against 0.35 on seeds 0-9, with more
-            collisions, 25.7 of 50 against 20.0), is level on the paper's task and on
-            Pioneer, and takes 0.68x the time an iteration; but with the steering
-            mirrored mid-run it recovers worse (0.75 success over the mirrored phase
-            against 0.97, seeds 0-4), so 16 stays the default.
+            Shorter horizons score each candidate on what the one-step world model
+            predicts better; measured side by side (docs/mdb.md "The rollout horizon"),
+            1 and 4 reach the objective past obstacles more often (success 0.49 and 0.48
+            against 0.35 on seeds 0-9, with more collisions) and take 0.68x and 0.77x the
+            time an iteration, but with the steering mirrored mid-run 1 recovers worse
+            (0.84 success over the mirrored phase against 0.96, seeds 0-9), and 4 does
+            worse on Pioneer (satisfaction 0.38 against 0.44), so 16 stays the default.
         start_perceptions: remembered perceptions each candidate starts from (>= 1).
         scorer: what scores the predicted perceptions: ``"satisfaction"`` (the robot's
             satisfaction function on the predicted observation) or ``"internal_model"``
