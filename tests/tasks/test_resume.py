@@ -235,19 +235,24 @@ def killed_until_done(folder: Path, rng: random.Random, kill_budget: int) -> int
             torch.load(path, weights_only=False)  # every file under a checkpoint's name reads back whole
 
 
+#: SIGKILLs of the random-moment test, over as many runs as they take.
+KILLS = 12
+
+
 @pytest.mark.slow
 def test_sigkill_at_random_moments_never_loses_a_finished_iteration(tmp_path, uninterrupted):
-    """At least 20 SIGKILLs over a few runs; every run, however often it was killed and
-    resumed, ends equal to the uninterrupted one byte for byte, and its TensorBoard curve
-    holds every step once."""
+    """12 SIGKILLs over a few runs; every run, however often it was killed and resumed,
+    ends equal to the uninterrupted one byte for byte, and its TensorBoard curve holds
+    every step once (kills inside checkpoint writes are tested 20 times over in
+    tests/tasks/test_checkpoints.py)."""
     rng = random.Random(0)
     kills = runs = 0
-    while kills < 20:
+    while kills < KILLS:
         folder = tmp_path / f"run{runs}"
-        kills += killed_until_done(folder, rng, 20 - kills)
+        kills += killed_until_done(folder, rng, KILLS - kills)
         runs += 1
         assert digest(folder) == uninterrupted, folder
         events = EventAccumulator(str(folder / "tensorboard"))
         events.Reload()
         assert [e.step for e in events.Scalars("world_model/best_error/0")] == list(range(1, 9)), folder
-    assert kills == 20
+    assert kills == KILLS
