@@ -9,8 +9,6 @@ model needs no masks and exports with ``torch.export`` and to ONNX.
 
 from __future__ import annotations
 
-import logging
-import warnings
 from collections.abc import Callable
 from pathlib import Path
 
@@ -154,31 +152,12 @@ class WorldModel(nn.Module):
         return BatchedWorldModel(self)
 
     def save_onnx(self, path: str | Path) -> Path:
-        """Export to ONNX with a dynamic batch dimension; returns the path."""
-        path = Path(path)
-        example = torch.zeros(2, self.n_inputs, dtype=next(self.parameters()).dtype)
-        # The exporter's notices (torchvision absent, deprecated pytree names) concern
-        # operators and APIs this model does not use.
-        registration = logging.getLogger("torch.onnx._internal.exporter._registration")
-        level = registration.level
-        registration.setLevel(logging.ERROR)
-        try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", FutureWarning)
-                torch.onnx.export(
-                    self,
-                    (example,),
-                    str(path),
-                    input_names=["perception"],
-                    output_names=["prediction"],
-                    dynamic_shapes={"x": {0: torch.export.Dim.DYNAMIC}},
-                    dynamo=True,
-                    external_data=False,
-                    verbose=False,
-                )
-        finally:
-            registration.setLevel(level)
-        return path
+        """Export to ONNX, input ``perception`` ``[batch, n_inputs]``, output
+        ``prediction`` ``[batch, n_outputs]`` with the batch size free; returns the path
+        (:mod:`pbga_torch.core.onnx_graph`)."""
+        from pbga_torch.core.onnx_graph import save_onnx  # onnx only when exporting
+
+        return save_onnx(self, Path(path))
 
 
 class BatchedWorldModel:
