@@ -47,15 +47,16 @@ from matplotlib.figure import Figure
 
 from benchmarks.study_report import markdown_table, parse_study_args, publish, study_parser
 from pbga_torch.envs.changes import STEERING, MirroredSteering
-from pbga_torch.mdb import MDB, Robot, Transition
+from pbga_torch.mdb import MDB, MDBConfig, Robot, Transition
+from pbga_torch.mdb.brain import SURPRISE_FLOOR, SURPRISE_MEMORY_WINDOWS
 from pbga_torch.tasks import mdb as task
 from pbga_torch.tasks.app import compose_config
 from pbga_torch.tasks.settings import flush_denormals
 
-#: The window of new pairs every rule looks at, and how many windows the memory must hold.
-WINDOW, MEMORY_WINDOWS = 10, 5
-#: The brain's floor on a reference (``pbga_torch.mdb.brain.SURPRISE_FLOOR``).
-FLOOR = 1e-6
+#: The window of new pairs every rule looks at (``mdb.surprise_window``'s default).
+WINDOW = MDBConfig().surprise_window
+#: Pairs the memory holds before the brain tests the surprise.
+TESTED_FROM = SURPRISE_MEMORY_WINDOWS * WINDOW
 #: Evolutions whose references ``lowest_of_20`` takes the lowest of.
 LOWEST_OF = 20
 RULES = ("memory_mean", "memory_median", "older_mean", "older_median", "lowest_of_20", "exceedances")
@@ -140,7 +141,7 @@ def trace(overrides: list[str], robot: str, seed: int, change_at: int | None, it
 def ratio(median: np.ndarray, reference: Any) -> float:
     """The largest over the perceptions of ``median [n_p]`` over ``reference [n_p]``
     (floored as the brain floors it)."""
-    return float(np.max(median / np.maximum(np.asarray(reference), FLOOR)))
+    return float(np.max(median / np.maximum(np.asarray(reference), SURPRISE_FLOOR)))
 
 
 def rule_values(records: list[dict[str, Any]]) -> tuple[list[int], dict[str, list[float]]]:
@@ -150,13 +151,13 @@ def rule_values(records: list[dict[str, Any]]) -> tuple[list[int], dict[str, lis
     values: dict[str, list[float]] = {rule: [] for rule in RULES}
     iterations = []
     for t, r in enumerate(records):
-        if t < WINDOW - 1 or r["size"] < MEMORY_WINDOWS * WINDOW:  # as the brain tests: 50 pairs before this one
+        if t < WINDOW - 1 or r["size"] < TESTED_FROM:  # as the brain tests: 50 pairs before this one
             continue
         window = errors[t - WINDOW + 1 : t + 1]
         median = np.sort(window, 0)[(WINDOW - 1) // 2]  # the lower middle value, as torch's median
         # the references of the last 20 evolutions at which the test ran
         recent = range(max(0, t - LOWEST_OF + 1), t + 1)
-        lowest = np.min([records[s]["mean"] for s in recent if records[s]["size"] >= MEMORY_WINDOWS * WINDOW], 0)
+        lowest = np.min([records[s]["mean"] for s in recent if records[s]["size"] >= TESTED_FROM], 0)
         for rule, value in (
             ("memory_mean", ratio(median, r["mean"])),
             ("memory_median", ratio(median, r["median"])),
@@ -224,15 +225,16 @@ def report(results: dict[str, Any]) -> tuple[str, dict[str, Figure]]:
         f"per run the highest value of each rule in a steady world (for a mirrored run, before its change) and, "
         f"after a slash, in the {after} iterations after the change.\n\n"
     )
+    # each mirrored run's place among the mirrored runs, where its peak after the change is
+    changed = {k: j for j, k in enumerate(k for k, r in enumerate(runs) if r["change_at"] is not None)}
     rows = []
     for k, name in enumerate(names):
         row = [name]
         for rule in RULES:
             v = results["verdicts"][rule]
             cell = f"{v['steady'][k]:.1f}"
-            if runs[k]["change_at"] is not None:
-                changed = [j for j in range(len(runs)) if runs[j]["change_at"] is not None].index(k)
-                cell += f" / {v['changed'][changed]:.1f}"
+            if k in changed:
+                cell += f" / {v['changed'][changed[k]]:.1f}"
             row.append(cell)
         rows.append(row)
     text += markdown_table(["run", *RULES], rows)
