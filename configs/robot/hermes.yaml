@@ -18,7 +18,9 @@ perception: pbga_torch.envs.hermes.OBSTACLE_PERCEPTION
 perception_names: [distance, angle, ir_left, ir_front, ir_right]
 action_feedback: null
 # Satisfaction: closeness to the objective, more when facing it, falling to 0 as the
-# nearest virtual IR reading goes below 0.15 m.
+# nearest virtual IR reading goes below 0.15 m. `+robot.satisfaction.reached=0.0589` makes
+# it 1 at the objective (the distance reading at reach_radius 0.2 m; docs/mdb.md "The
+# satisfaction at the objective").
 satisfaction:
   _target_: pbga_torch.envs.hermes.obstacle_satisfaction
   _partial_: true

@@ -145,12 +145,21 @@ def satisfaction(obs: ArrayLike) -> ArrayLike:
     return (1 - obs[..., DISTANCE]) * (0.5 + 0.5 * facing)
 
 
-def obstacle_satisfaction(obs: ArrayLike) -> ArrayLike:
+def obstacle_satisfaction(obs: ArrayLike, reached: float | None = None) -> ArrayLike:
     """:func:`satisfaction` times the clearance: the nearest virtual IR reading over
     :data:`CLEARANCE`, at most 1, so it falls linearly to 0 from 0.15 m to touching.
-    ``obs`` has shape (..., 11); numpy arrays or tensors."""
+    ``obs`` has shape (..., 11); numpy arrays or tensors (the result is a numpy array
+    with ``reached``).
+
+    ``reached``: a distance reading at or below which the satisfaction is 1, the objective
+    reached (:attr:`HermesEnv.reach_radius` over :attr:`HermesEnv.max_distance`, 0.2 /
+    3.394 = 0.0589 in the default arena); None (the default): no step at the objective,
+    where :func:`satisfaction` reaches 0.94 at the reach radius (docs/mdb.md "The
+    satisfaction at the objective").
+    """
     nearest = np.minimum(np.minimum(obs[..., 8], obs[..., 9]), obs[..., 10])
-    return satisfaction(obs) * np.clip(nearest / CLEARANCE, 0.0, 1.0)
+    value = satisfaction(obs) * np.clip(nearest / CLEARANCE, 0.0, 1.0)
+    return value if reached is None else np.where(obs[..., DISTANCE] <= reached, 1.0, value)
 
 
 def hand_controller(observation: np.ndarray) -> np.ndarray:

@@ -157,6 +157,19 @@ def test_obstacle_satisfaction_falls_to_zero_near_an_obstacle():
     assert hermes.obstacle_satisfaction(far) == pytest.approx(hermes.satisfaction(far))
 
 
+def test_obstacle_satisfaction_is_one_at_the_objective_when_asked():
+    env = HermesEnv()
+    at_radius = env.reach_radius / env.max_distance  # the distance reading at the reach radius
+    facing_away = np.array([at_radius, 0.0] + [1.0] * 6 + [0.1] * 3)  # an obstacle close by too
+    beyond = facing_away.copy()
+    beyond[hermes.DISTANCE] = at_radius + 1e-3
+    values = hermes.obstacle_satisfaction(np.stack([facing_away, beyond]), reached=at_radius)
+    np.testing.assert_allclose(values, [1.0, hermes.obstacle_satisfaction(beyond)])
+    assert hermes.obstacle_satisfaction(facing_away) < 0.2  # without it, the same reading is far from 1
+    # The configuration's value is the default arena's reading at the default reach radius.
+    assert at_radius == pytest.approx(0.0589, abs=1e-4)
+
+
 def test_objective_reading_and_info():
     env = HermesEnv()
     x, y, _yaw = OPEN_POSE
