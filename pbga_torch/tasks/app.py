@@ -26,7 +26,7 @@ import warnings
 from collections.abc import Sequence
 from pathlib import Path
 from types import ModuleType
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import hydra
 import torch
@@ -45,7 +45,9 @@ from pbga_torch.core.checks import OneOf
 from pbga_torch.tasks.checkpoints import CheckpointError, load_latest
 from pbga_torch.tasks.settings import ConfigError, check_keys, run_config
 from pbga_torch.tasks.summary import write_summary
-from pbga_torch.tracking.tensorboard import TensorBoardLogger
+
+if TYPE_CHECKING:  # the logger's module imports matplotlib and TensorBoard, which `pbga --help` does not need
+    from pbga_torch.tracking.tensorboard import TensorBoardLogger
 
 #: ``task.name`` -> the module of the task.
 TASKS = {"mdb": "pbga_torch.tasks.mdb", "replay": "pbga_torch.tasks.replay"}
