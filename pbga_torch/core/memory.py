@@ -128,13 +128,15 @@ class ShortTermMemory:
         return value
 
     def _add_fifo(self, inputs: torch.Tensor, targets: torch.Tensor) -> None:
-        if inputs.shape[0] > self.capacity:
-            inputs, targets = inputs[-self.capacity :], targets[-self.capacity :]
+        # Of a batch larger than the memory only the newest pairs stay; the others count as
+        # added (and replaced at once), so that the stamps go on from the whole batch.
+        dropped = max(0, inputs.shape[0] - self.capacity)
+        inputs, targets = inputs[dropped:], targets[dropped:]
         slots = (self._next + torch.arange(inputs.shape[0], device=inputs.device)) % self.capacity
         self._inputs[slots] = inputs
         self._targets[slots] = targets
-        self._stamps[slots] = self._added + torch.arange(inputs.shape[0], device=slots.device)
-        self._added += inputs.shape[0]
+        self._stamps[slots] = self._added + dropped + torch.arange(inputs.shape[0], device=slots.device)
+        self._added += dropped + inputs.shape[0]
         self._next = (self._next + inputs.shape[0]) % self.capacity
         self._size = min(self.capacity, self._size + inputs.shape[0])
 

@@ -174,6 +174,13 @@ def test_added_at_counts_the_pairs_in_the_order_they_came():
     memory.add(x[3:], y[3:])  # the ring wrapped: slots hold pairs 3, 4, 2
     assert memory.added_at.tolist() == [3, 4, 2]
     assert rows(memory.inputs[memory.added_at.argmax()][None]) == rows(x[4:5])
+    x, y = pairs(4)
+    memory.add(x, y)  # more than it holds: pairs 5 and 6 are replaced by 7 and 8 at once
+    stamps = memory.added_at
+    assert sorted(stamps.tolist()) == [6, 7, 8]
+    assert rows(memory.inputs[stamps.argsort()]) == rows(x[1:])
+    memory.add(x[0], y[0])
+    assert memory.added_at.max() == 9
 
 
 def test_keep_newest_in_a_diverse_memory_keeps_the_pairs_written_last():
