@@ -384,8 +384,9 @@ class MDB:
             clock = now
 
         with torch.no_grad():
+            world_fitness = self.world_model_fitness()
             for _ in range(generations):
-                world = self.world_models.step(self.memory)
+                world = self.world_models.step(world_fitness)
                 lap("world_models")
                 internal = self.internal_models.step(self.satisfaction_memory)
                 lap("internal_models")
@@ -400,6 +401,45 @@ class MDB:
         self.strategy = Strategy(self.strategies.population, best)
         lap("strategies")
         return Evolution(world, internal, strategy, 1.0 - float(errors[best]), model, seconds)
+
+    def world_model_fitness(self) -> ShortTermMemory | FitnessFunction:
+        """The world models' fitness: the memory (their one-step errors), or with
+        ``world_model_steps`` k > 1 (and ``predict_change``) a function that gives each
+        individual its mean squared error, per perception, over k steps of its own
+        predictions fed back, from every run of k consecutive pairs in the memory (one
+        that no reset or wrap breaks): the perceptions it does not model are taken from
+        the record at each step, the actions as they were taken. The memory itself while
+        it holds no such run."""
+        k = self.config.world_model_steps
+        if k == 1 or not self.config.predict_change or len(self.memory) < k:
+            return self.memory
+        n_p = self.body.n_perceptions
+        order = torch.argsort(self.memory.added_at)
+        inputs, targets = self.memory.inputs[order], self.memory.targets[order]
+        perception, action = inputs[:, :n_p], inputs[:, n_p:]
+        following = changed(perception, targets)  # [N, n_p] the next perceptions
+        # pair t + 1 continues pair t: its perception is where pair t led
+        links = (following[:-1] - perception[1:]).abs().amax(1) < 1e-5  # [N - 1]
+        window = links.unfold(0, k - 1, 1).all(1)  # [N - k + 1] runs of k pairs
+        starts = torch.nonzero(window).flatten()
+        if len(starts) == 0:
+            return self.memory
+        steps = starts[:, None] + torch.arange(k, device=starts.device)  # [S, k]
+
+        def fitness(phenotype: Phenotype, output_patterns: torch.Tensor) -> torch.Tensor:
+            population = len(phenotype)
+            state = perception[steps[:, 0]].expand(population, -1, -1)  # [P, S, n_p]
+            modelled = output_patterns[:, None, :]
+            total = torch.zeros(population, n_p, dtype=state.dtype, device=state.device)
+            for t in range(k):
+                x = torch.cat([state, action[steps[:, t]].expand(population, -1, -1)], 2)
+                predicted = changed(state, phenotype(x)).clamp_(0.0, 1.0)
+                truth = following[steps[:, t]]
+                total += (predicted - truth).square().mean(1)
+                state = torch.where(modelled, predicted, truth)
+            return total / k
+
+        return fitness
 
     def strategy_fitness(self, world_model: WorldModel | ChangeModel) -> FitnessFunction:
         """The strategies' fitness for this iteration: each candidate is rolled ``horizon``

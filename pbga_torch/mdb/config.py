@@ -77,6 +77,14 @@ class MDBConfig:
             time an iteration, but with the steering mirrored mid-run 1 recovers worse
             (0.84 success over the mirrored phase against 0.96, seeds 0-9), and 4 does
             worse on Pioneer (satisfaction 0.38 against 0.44), so 16 stays the default.
+        world_model_steps: with ``predict_change``, the world models' fitness is their
+            error over this many steps of their own predictions fed back, from runs of
+            consecutive pairs in the memory (>= 1; 1: the one-step error,
+            :meth:`MDB.world_model_fitness`), so that they are chosen for what the
+            strategies' rollouts need. At 8, with obstacles, success rose on seeds 0-4
+            (0.49 against 0.30) and fell on the held-out seeds 5-9 (0.32 against 0.40),
+            with more collisions; Pioneer's satisfaction was level (0.49 against 0.44), so
+            1 is the default (docs/mdb.md "Longer views").
         start_perceptions: remembered perceptions each candidate starts from (>= 1).
         scorer: what scores the predicted perceptions: ``"satisfaction"`` (the robot's
             satisfaction function on the predicted observation) or ``"internal_model"``
@@ -112,6 +120,7 @@ class MDBConfig:
     surprise_window: int = setting(10, Integer(low=2))
     strategy_population: int = setting(100, Integer(low=3))
     horizon: int = setting(16, Integer(low=1))
+    world_model_steps: int = setting(1, Integer(low=1))
     start_perceptions: int = setting(16, Integer(low=1))
     scorer: Scorer = setting(Scorer.satisfaction, OneOf(Scorer))
     exploration: float = setting(0.5, PROBABILITY)
