@@ -23,7 +23,7 @@ objective holds the satisfaction reached (:mod:`pbga_torch.mdb.evaluation`).
    ``mdb.start_perceptions`` remembered states drawn afresh each generation, over
    ``mdb.horizon`` steps, every candidate in its own copy of the environment. If the
    world model were all that held the strategies back, this would raise their success.
-   About 20 s a generation for 100 strategies.
+   About 20 s a generation for 100 strategies over 16 steps, 35-60 s over 50.
 
 Prints a table and writes ``benchmarks/results/mdb_oracle/<robot>_seed<seed>[_<other
 overrides>].json``.
