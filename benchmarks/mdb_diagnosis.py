@@ -95,6 +95,25 @@ class Diagnosis:
         obs_dim = int(np.prod(self.env.observation_space.shape))
         return MDB(self.body, obs_dim, config, self.settings.pbga, self.seed)
 
+    def train(self, before_step: Callable[[Robot], None] | None = None) -> MDB:
+        """A brain trained as ``pbga`` trains it (without the evaluations on the way);
+        ``before_step(robot)`` is called before each iteration acts."""
+        brain = self.brain()
+        robot = Robot(self.env, self.body, self.seed)
+        run = self.settings.run
+        with Progress(brain.config.iterations, "training the MDB", run.progress, run.progress_every) as progress:
+            while brain.iterations < brain.config.iterations:
+                if before_step is not None:
+                    before_step(robot)
+                progress.update(f"satisfaction {brain.iterate(robot).satisfaction:.2f}")
+        return brain
+
+    def result_file(self, folder: Path, overrides: list[str]) -> Path:
+        """``folder/<robot>_seed<seed>[_<other overrides>].json``, the overrides with
+        ``=`` as ``-`` and without a leading ``+``."""
+        others = [o.lstrip("+").replace("=", "-") for o in overrides if not o.startswith(("robot=", "seed="))]
+        return folder / ("_".join([self.settings.robot.name, f"seed{self.seed}", *others]) + ".json")
+
     def achieved(self, policy) -> dict[str, float]:
         episodes = self.settings.mdb.evaluation_episodes
         result = evaluate(policy, self.env, self.body, episodes, self.settings.mdb.evaluation_steps, self.start)
@@ -181,12 +200,7 @@ def main(argv: list[str] | None = None) -> None:
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     began = time.perf_counter()
     diagnosis = Diagnosis(args.overrides)
-    brain = diagnosis.brain()
-    robot = Robot(diagnosis.env, diagnosis.body, diagnosis.seed)
-    run = diagnosis.settings.run
-    with Progress(brain.config.iterations, "training the MDB", run.progress, run.progress_every) as progress:
-        while brain.iterations < brain.config.iterations:
-            progress.update(f"satisfaction {brain.iterate(robot).satisfaction:.2f}")
+    brain = diagnosis.train()
     brain.config = dataclasses.replace(brain.config, start_perceptions=args.starts)
     result = {"overrides": args.overrides, "after the run": {}, "more experience": {}}
     result["after the run"]["world model errors"] = brain.world_models.errors.min(0).values.tolist()
@@ -202,9 +216,7 @@ def main(argv: list[str] | None = None) -> None:
     result["seconds"] = time.perf_counter() - began
     report(result)
     args.out.mkdir(parents=True, exist_ok=True)
-    others = [o.replace("=", "-") for o in args.overrides if not o.startswith(("robot=", "seed="))]
-    name = "_".join([diagnosis.settings.robot.name, f"seed{diagnosis.seed}", *others])
-    (args.out / f"{name}.json").write_text(json.dumps(result, indent=1) + "\n")
+    diagnosis.result_file(args.out, args.overrides).write_text(json.dumps(result, indent=1) + "\n")
 
 
 def phase(text: str) -> None:

@@ -43,13 +43,16 @@ import torch
 
 from benchmarks.mdb_diagnosis import Diagnosis
 from pbga_torch.core.express import Phenotype
-from pbga_torch.mdb import MDB, Robot, greedy_policy
+from pbga_torch.envs import hermes
+from pbga_torch.mdb import MDB, greedy_policy
 from pbga_torch.mdb.body import action_to_unit, unit_to_action
 from pbga_torch.mdb.brain import Strategy, unit_actions
 from pbga_torch.mdb.evaluation import Policy
 from pbga_torch.tracking.progress import Progress
 
 RESULTS = Path(__file__).parent / "results" / "mdb_oracle"
+#: The environment whose observations :func:`goal_only` reads.
+HERMES = "pbga_torch/Hermes-v0"
 
 
 class Simulated:
@@ -92,11 +95,12 @@ class Simulated:
         return total / len(starts)
 
 
-def goal_only(observation: np.ndarray, angle: int) -> np.ndarray:
-    """The unit turn towards the objective at entry ``angle`` (as Hermes's hand controller
-    turns when nothing is near), ignoring every other reading."""
-    radians = 2 * np.pi * float(observation[angle]) - np.pi
-    return action_to_unit(np.array([np.clip(radians / (np.pi / 4), -1.0, 1.0)]))
+def goal_only(observation: np.ndarray) -> np.ndarray:
+    """Hermes's hand controller with nothing in IR range: the unit turn towards the
+    objective alone, for one observation ``[11]``."""
+    clear = np.array(observation, dtype=np.float64)
+    clear[hermes.VIRTUAL_IR] = 1.0
+    return action_to_unit(hermes.hand_controller(clear))
 
 
 def ranking(diagnosis: Diagnosis, brain: MDB, simulated: Simulated, horizons: list[int]) -> dict[str, dict]:
@@ -109,8 +113,8 @@ def ranking(diagnosis: Diagnosis, brain: MDB, simulated: Simulated, horizons: li
         "hand_controller": lambda o: action_to_unit(robot.hand_controller(o)),
         "straight": lambda o: straight,
     }
-    if brain.body.circular and brain.body.n_actions == 1:
-        policies["turn towards the objective"] = lambda o: goal_only(o, brain.body.circular[0])
+    if robot.env == HERMES:
+        policies["turn towards the objective"] = goal_only
     starts = np.arange(len(simulated.states))
     rows = {}
     for name, policy in policies.items():
@@ -169,14 +173,8 @@ def main(argv: list[str] | None = None) -> None:
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     began = time.perf_counter()
     diagnosis = Diagnosis(args.overrides)
-    brain = diagnosis.brain()
-    robot = Robot(diagnosis.settings.robot.make_env(), diagnosis.body, diagnosis.seed)
-    states = []
-    run = diagnosis.settings.run
-    with Progress(brain.config.iterations, "training the MDB", run.progress, run.progress_every) as progress:
-        while brain.iterations < brain.config.iterations:
-            states.append(robot.state_dict())
-            progress.update(f"satisfaction {brain.iterate(robot).satisfaction:.2f}")
+    states: list[dict[str, Any]] = []
+    brain = diagnosis.train(lambda robot: states.append(robot.state_dict()))
     single = Simulated(diagnosis, states, 1)
     result: dict[str, Any] = {"overrides": args.overrides, "ranking": ranking(diagnosis, brain, single, args.horizons)}
     if args.generations:
@@ -185,9 +183,7 @@ def main(argv: list[str] | None = None) -> None:
     result["seconds"] = time.perf_counter() - began
     report(result)
     args.out.mkdir(parents=True, exist_ok=True)
-    others = [o.lstrip("+").replace("=", "-") for o in args.overrides if not o.startswith(("robot=", "seed="))]
-    name = "_".join([diagnosis.settings.robot.name, f"seed{diagnosis.seed}", *others])
-    (args.out / f"{name}.json").write_text(json.dumps(result, indent=1) + "\n")
+    diagnosis.result_file(args.out, args.overrides).write_text(json.dumps(result, indent=1) + "\n")
 
 
 def report(result: dict) -> None:

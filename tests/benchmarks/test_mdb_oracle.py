@@ -46,8 +46,8 @@ def test_a_collision_scores_zero_from_there_on_and_reaching_holds_its_score():
 def test_turning_towards_the_objective_reads_the_angle_alone():
     ahead, left = np.full(11, 0.5), np.full(11, 0.5)
     left[1] = 0.625  # 45 degrees to the left
-    assert mdb_oracle.goal_only(ahead, 1) == pytest.approx([0.5])
-    assert mdb_oracle.goal_only(left, 1) == pytest.approx([1.0])
+    assert mdb_oracle.goal_only(ahead) == pytest.approx([0.5])
+    assert mdb_oracle.goal_only(left) == pytest.approx([1.0])
 
 
 @pytest.mark.slow
