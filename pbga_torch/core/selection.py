@@ -123,8 +123,9 @@ def select_elites(
     present = output_patterns.any(0)
     best = errors.masked_fill(~output_patterns, float("inf")).min(0, keepdim=True).values
     tied = output_patterns & (errors <= best)
-    odds = (weights * tied).T[present]
-    picks = torch.multinomial(odds, 1, generator=generator).squeeze(1)
+    cumulative = (weights * tied).T[present].cumsum(1)  # [outputs expressed, P]
+    target = 1.0 - torch.rand(len(cumulative), 1, generator=generator, device=errors.device, dtype=torch.float64)
+    picks = torch.searchsorted(cumulative, target * cumulative[:, -1:]).squeeze(1)
     indices, inverse, counts = torch.unique(picks, return_inverse=True, return_counts=True)
     charge = torch.zeros(output_patterns.shape[1], dtype=torch.float64, device=errors.device)
     charge[present] = 1.0 / counts[inverse].to(torch.float64)
@@ -170,6 +171,14 @@ def select_parents(
     candidate weight; the winner has the lowest error on the process's output, the
     first drawn among equals (a uniform choice, since draws are exchangeable).
 
+    The winner is sampled directly, not by drawing the T participants: rank the
+    process's participants by error and group those that tie into *levels*. The winner's
+    level L is the lowest of T independent levels, so P(L <= l) = 1 - (1 - G(l))^T, G(l)
+    the share of the candidate weight in levels <= l: L is the level where G first
+    reaches 1 - (1 - r)^(1/T), r uniform. Inside it the first drawn of its members wins,
+    one in proportion to its weight. The two draws give the same distribution as the T
+    draws, at a cost that does not grow with T.
+
     Args:
         errors: ``[P, n_outputs]`` from :func:`ranking_errors`.
         candidate_weights: ``[P, n_outputs]`` and draws ``[n_outputs]`` from
@@ -189,16 +198,41 @@ def select_parents(
     points = torch.ceil(cumulative_draws - offset).clamp(min=0).long()
     counts = torch.diff(points, prepend=points.new_zeros(1))
     labels = torch.repeat_interleave(torch.arange(len(counts), device=device), counts)
-    process = labels[torch.randperm(total, generator=generator, device=device)].reshape(n_offspring, 2)
-    # Weighted draws for all processes at once: inverse CDF over the process-major
-    # concatenation of the weight columns, in float64 so that 1/m weights stay exact enough.
-    cumulative = candidate_weights.T.reshape(-1).cumsum(0)
-    block_end = cumulative[(process + 1) * size - 1, None]
-    block_start = torch.where(process > 0, cumulative[(process * size - 1).clamp(min=0)], 0.0)[..., None]
-    uniform = 1.0 - torch.rand(n_offspring, 2, tournament_size, generator=generator, device=device, dtype=torch.float64)
-    target = torch.minimum(block_start + uniform * (block_end - block_start), block_end)
-    flat = torch.searchsorted(cumulative, target.reshape(-1)).reshape(target.shape)
-    candidates = flat - (process * size)[..., None]
-    candidate_errors = errors[candidates, process[..., None]]
-    winner = candidate_errors.argmin(2, keepdim=True)
-    return candidates.gather(2, winner).squeeze(2)
+    process = labels.index_select(0, torch.randperm(total, generator=generator, device=device))
+    # Every process's participants in order of error, concatenated process-major, with
+    # the cumulative candidate weight in float64 so that 1/m weights stay exact enough.
+    # (index_select rather than indexing throughout: the same, faster on the CPU.)
+    order = errors.T.argsort(1)  # [n_outputs, P]
+    ranked = errors.T.gather(1, order).reshape(-1)
+    weight = candidate_weights.T.gather(1, order).reshape(-1)
+    cumulative = weight.cumsum(0)
+    before = cumulative - weight
+    first = torch.ones_like(ranked, dtype=torch.bool)  # the first position of each level
+    torch.ne(ranked[1:], ranked[:-1], out=first[1:])
+    first[::size] = True  # a level never spans two processes
+    level_of = first.cumsum(0).sub_(1)
+    level_start = before[first]
+    level_end = torch.cat([level_start[1:], cumulative[-1:]])
+    block_start, block_end = before[::size], cumulative[size - 1 :: size]  # [n_outputs]
+    uniform = 1.0 - torch.rand(2, total, generator=generator, device=device, dtype=torch.float64)
+    share = 1.0 - (1.0 - uniform[0]).pow_(1.0 / tournament_size)
+    level = level_of.index_select(0, positions_at(cumulative, block_start, block_end, process, share, size))
+    position = positions_at(cumulative, level_start, level_end, level, uniform[1], 0)
+    return order.reshape(-1).index_select(0, position).reshape(n_offspring, 2)
+
+
+def positions_at(
+    cumulative: torch.Tensor,
+    starts: torch.Tensor,
+    ends: torch.Tensor,
+    interval: torch.Tensor,
+    share: torch.Tensor,
+    stride: int,
+) -> torch.Tensor:
+    """The positions ``[D]`` whose weight covers the point at ``share`` ``[D]`` (in (0, 1])
+    of each interval ``[starts, ends]`` of ``cumulative`` (the cumulative weights), the
+    ``interval`` ``[D]`` of each draw; with ``stride`` > 0, interval i starts at position
+    ``i * stride``, which rounding cannot take a point before."""
+    start, end = starts.index_select(0, interval), ends.index_select(0, interval)
+    position = torch.searchsorted(cumulative, torch.minimum(start + share * (end - start), end))
+    return torch.maximum(position, interval * stride) if stride else position

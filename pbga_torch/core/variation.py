@@ -45,27 +45,36 @@ def reproduce(
     layout = population.arch.layout
     first, second = parents[:, 0], parents[:, 1]
     device = population.device
-    genes, promoters = population.genes[first], population.promoters[first]
-    scales = None if population.mutation_scales is None else population.mutation_scales[first]
+    # index_select rather than indexing: the same rows, several times faster on the CPU
+    genes, promoters = population.genes.index_select(0, first), population.promoters.index_select(0, first)
+    scales = None if population.mutation_scales is None else population.mutation_scales.index_select(0, first)
     crossed, from_second = crossover_mask(len(first), layout.n_units, config.crossover_rate, generator, device)
     if len(crossed):
-        donors = second[crossed]
+        donors = second.index_select(0, crossed)
         if scales is not None:
-            scales[crossed] = (scales[crossed] * population.mutation_scales[donors]).sqrt()
-        genes[crossed] = torch.where(
-            from_second[:, layout.gene_unit.to(device)], population.genes[donors], genes[crossed]
-        )
-        promoters[crossed] = torch.where(from_second, population.promoters[donors], promoters[crossed])
+            donor_scales = population.mutation_scales.index_select(0, donors)
+            scales.index_copy_(0, crossed, (scales.index_select(0, crossed) * donor_scales).sqrt())
+        from_donor = from_second[:, layout.gene_unit.to(device)]
+        donor_genes = population.genes.index_select(0, donors)
+        genes.index_copy_(0, crossed, torch.where(from_donor, donor_genes, genes.index_select(0, crossed)))
+        donor_promoters = population.promoters.index_select(0, donors)
+        promoters.index_copy_(0, crossed, torch.where(from_second, donor_promoters, promoters.index_select(0, crossed)))
     crossed, from_second = crossover_mask(len(first), layout.n_units, config.promoter_crossover_rate, generator, device)
     if len(crossed):
-        promoters[crossed] = torch.where(from_second, population.promoters[second[crossed]], promoters[crossed])
+        donor_promoters = population.promoters.index_select(0, second.index_select(0, crossed))
+        promoters.index_copy_(0, crossed, torch.where(from_second, donor_promoters, promoters.index_select(0, crossed)))
     if scales is not None:
         noise = torch.randn(len(scales), generator=generator, device=device, dtype=scales.dtype)
         scales = (scales * (config.mutation_adaptation * noise).exp()).clamp_(min=MIN_MUTATION_SCALE)
     mutated = bernoulli_positions(genes.numel(), config.mutation_rate, generator, device)
-    flat = genes.view(-1)
     noise = torch.randn(len(mutated), generator=generator, device=device, dtype=genes.dtype)
-    flat[mutated] += noise * (config.mutation_scale if scales is None else scales[mutated // genes.shape[1]])
+    if scales is None:
+        noise *= config.mutation_scale
+    else:
+        # the row of each flat position, in float64 (exact here, and faster than integer division)
+        rows = mutated.to(torch.float64).div_(genes.shape[1]).floor_().long()
+        noise *= scales.index_select(0, rows)
+    genes.view(-1).index_add_(0, mutated, noise)  # the positions are distinct: one addition each
     flipped = bernoulli_positions(promoters.numel(), config.promoter_mutation_rate, generator, device)
     flat = promoters.view(-1)
     flat[flipped] = ~flat[flipped]

@@ -1,3 +1,4 @@
+import itertools
 import math
 
 import pytest
@@ -120,6 +121,44 @@ def test_tournaments_prefer_lower_error_within_the_process():
     # With tournaments of two, the better of each process wins 3/4 of its draws.
     assert counts[0] / (counts[0] + counts[1]) == pytest.approx(0.75, abs=0.02)
     assert counts[2] / (counts[2] + counts[3]) == pytest.approx(0.75, abs=0.02)
+
+
+def tournament_odds(errors: list[float], weights: list[float], size: int, ties_to_first_index: bool) -> torch.Tensor:
+    """Each individual's chance to win a tournament of ``size`` weighted draws, by
+    enumerating every sequence of draws: the lowest error wins, among equals the first
+    drawn (or, for the broken rule, the lowest index)."""
+    odds = torch.zeros(len(errors), dtype=torch.float64)
+    total = sum(weights)
+    for draws in itertools.product(range(len(errors)), repeat=size):
+        best = min(errors[i] for i in draws)
+        tied = [i for i in draws if errors[i] == best]
+        odds[min(tied) if ties_to_first_index else tied[0]] += math.prod(weights[i] / total for i in draws)
+    return odds
+
+
+def test_tournament_winners_follow_the_tournament_they_stand_for():
+    # One process of four: two tie for the best error, the weights differ. The winner is
+    # sampled directly (its level, then a member); it must match T literal draws.
+    errors, weights, size = [0.1, 0.1, 0.5, 0.9], [1.0, 3.0, 2.0, 1.0], 3
+    n_offspring = 20_000
+    parents = selection.select_parents(
+        torch.tensor(errors)[:, None],
+        torch.tensor(weights, dtype=torch.float64)[:, None],
+        torch.tensor([2.0 * n_offspring], dtype=torch.float64),
+        n_offspring,
+        size,
+        torch.Generator().manual_seed(0),
+    )
+    counts = torch.bincount(parents.flatten(), minlength=4).double()
+
+    def chi_square(odds: torch.Tensor) -> float:
+        expected = odds * counts.sum()
+        return float(((counts - expected).square() / expected).sum())
+
+    # 3 degrees of freedom: 16.27 is the 0.999 quantile, so a correct sampler fails 1 in 1 000.
+    assert chi_square(tournament_odds(errors, weights, size, ties_to_first_index=False)) < 16.27
+    # The test can tell: ties given to the lower index (0 wins 0.37 instead of 0.23) fail it.
+    assert chi_square(tournament_odds(errors, weights, size, ties_to_first_index=True)) > 16.27
 
 
 def test_individuals_that_model_nothing_rank_as_the_worst_expresser():
