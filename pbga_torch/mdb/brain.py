@@ -72,7 +72,7 @@ class Strategy:
     def act(self, perception: np.ndarray, dtype: torch.dtype) -> np.ndarray:
         """The unit action ``[n_actions]`` (float64) for one ``perception`` ``[n_p]``, fed
         to the network in ``dtype``."""
-        with torch.no_grad():
+        with torch.inference_mode():
             x = torch.as_tensor(perception, dtype=dtype, device=self.phenotype.output_patterns.device)[None]
             return self(x)[0].cpu().numpy().astype(np.float64)
 
@@ -458,6 +458,10 @@ class MDB:
         )
         starts = remembered[picks]  # [B, n_p]
 
+        # Inference mode skips autograd's bookkeeping on the rollouts' some 50 small
+        # operations a step: 6-7% of the strategies' fitness (the errors it returns are
+        # only compared, never differentiated).
+        @torch.inference_mode()
         def fitness(phenotype: Phenotype, output_patterns: torch.Tensor) -> torch.Tensor:
             population, batch = len(phenotype), starts.shape[0]
 
