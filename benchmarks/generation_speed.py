@@ -119,6 +119,7 @@ def measure(size: int, repeats: int) -> dict:
     weights = selection.participation_weights(patterns)
     ranked = selection.ranking_errors(engine.errors, patterns)
 
+    @torch.inference_mode()  # as the engine selects
     def select() -> torch.Tensor:
         elites = selection.select_elites(engine.errors, patterns, weights, engine.generator)
         candidates, draws = selection.charged_draws(weights, patterns, elites.charge)

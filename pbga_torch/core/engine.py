@@ -179,26 +179,31 @@ class PBGA:
         first rows (the elites)."""
         if self.errors is None:
             raise RuntimeError("breed() needs errors: call step() first")
-        errors, patterns = self.errors, self.population.output_patterns()
-        if self.config.selection == "single_objective":
-            # one process on each individual's best error; one expressing nothing is null
-            errors = errors.min(1, keepdim=True).values
-            patterns = torch.isfinite(errors)
-        weights = selection.participation_weights(patterns)
-        elites = (
-            selection.select_elites(errors, patterns, weights, self.generator)
-            if self.config.elitism
-            else selection.Elites.none(patterns.shape[1], self.device)
-        )
-        candidate_weights, draws = selection.charged_draws(weights, patterns, elites.charge)
-        parents = selection.select_parents(
-            selection.ranking_errors(errors, patterns),
-            candidate_weights,
-            draws,
-            self.config.population - len(elites.indices),
-            self.config.tournament_size,
-            self.generator,
-        )
+        # Selection's some 60 small operations are mostly dispatch overhead, which
+        # inference mode (no autograd bookkeeping) cuts by a third at P = 1 000; what it
+        # returns are indices, read outside it. The genes are made outside it, so that
+        # they stay ordinary tensors.
+        with torch.inference_mode():
+            errors, patterns = self.errors, self.population.output_patterns()
+            if self.config.selection == "single_objective":
+                # one process on each individual's best error; one expressing nothing is null
+                errors = errors.min(1, keepdim=True).values
+                patterns = torch.isfinite(errors)
+            weights = selection.participation_weights(patterns)
+            elites = (
+                selection.select_elites(errors, patterns, weights, self.generator)
+                if self.config.elitism
+                else selection.Elites.none(patterns.shape[1], self.device)
+            )
+            candidate_weights, draws = selection.charged_draws(weights, patterns, elites.charge)
+            parents = selection.select_parents(
+                selection.ranking_errors(errors, patterns),
+                candidate_weights,
+                draws,
+                self.config.population - len(elites.indices),
+                self.config.tournament_size,
+                self.generator,
+            )
         offspring = reproduce(self.population, parents, self.config, self.generator)
         kept = self.population[elites.indices]
         population = Population(
@@ -290,28 +295,28 @@ class PBGA:
         """Summary of the current population and errors."""
         if self.errors is None:
             raise RuntimeError("stats() needs errors: call step() first")
-        finite = torch.isfinite(self.errors)
-        counts = finite.sum(0)
-        mean = torch.where(finite, self.errors, 0.0).sum(0) / counts
-        codes, sizes = torch.unique(self.population.pattern_codes(), return_counts=True)
         layout, size = self.arch.layout, len(self.population)
-        # how often each unit is expressed, and from it every fraction below
-        expressed = self.population.promoters.sum(0).tolist()
+        # Inference mode cuts the small operations' dispatch overhead by a third; the
+        # tensors handed out are cloned outside it, so that they are ordinary ones.
+        with torch.inference_mode():
+            finite = torch.isfinite(self.errors)
+            mean = torch.where(finite, self.errors, 0.0).sum(0) / finite.sum(0)
+            best = self.errors.min(0).values
+            codes, sizes = torch.unique(self.population.pattern_codes(), return_counts=True)
+            # how often each unit is expressed, and from it every fraction below
+            expressed = self.population.promoters.sum(0).tolist()
+            scale = None if self.population.mutation_scales is None else float(self.population.mutation_scales.median())
         per_layer = [sum(expressed[units]) for units in layout.unit_slices]
         hidden = sum(per_layer[:-1])
         return GenerationStats(
             generation=self.generation,
-            best_error=self.errors.min(0).values,
-            mean_error=mean,
+            best_error=best.clone(),
+            mean_error=mean.clone(),
             species={pattern_name(c, self.arch.n_outputs): n for c, n in zip(codes.tolist(), sizes.tolist())},
             hidden_expressed=hidden / (size * layout.n_hidden_units),
             output_expressed=per_layer[-1] / (size * self.arch.n_outputs),
             mean_expressed_units=torch.tensor(per_layer, dtype=torch.float32, device=self.device) / size,
-            mutation_scale=(
-                self.config.mutation_scale
-                if self.population.mutation_scales is None
-                else float(self.population.mutation_scales.median())
-            ),
+            mutation_scale=self.config.mutation_scale if scale is None else scale,
         )
 
     def world_model(self) -> WorldModel | ScaledModel:
