@@ -47,8 +47,8 @@ def test_pbga_beats_persistence_and_least_squares_and_ties_the_mlp_and_the_fixed
     0.00883, 2026-12-21), and 1.02-1.05 with the engine's earlier random draws, the same
     distribution. So the test asks for ties within 10% with those two; a 5% bound failed
     one seed in three. On the last 100 pairs alone PBGA / persistence was 1.03, 0.94,
-    0.91, 0.91 on seeds 0-3 (0.93, 0.88, 0.85 on seeds 0, 1, 3 with the earlier draws), so
-    there the test asks PBGA to be within 5% of persistence, not below it."""
+    0.91, 0.91, 0.95, 0.93 on seeds 0-5 (0.93, 0.88, 0.91, 0.85, 0.99, 0.91 with the
+    earlier draws), so there the test asks PBGA to be within 5% of persistence, not below it."""
     summary, _ = short_run
     error = summary["error"]
     assert summary["stream"]["scored_pairs"] == 399 and summary["stream"]["last_pairs"] == 100
