@@ -54,15 +54,15 @@ def reproduce(
         if scales is not None:
             donor_scales = population.mutation_scales.index_select(0, donors)
             scales.index_copy_(0, crossed, (scales.index_select(0, crossed) * donor_scales).sqrt())
-        from_donor = from_second[:, layout.gene_unit.to(device)]
-        donor_genes = population.genes.index_select(0, donors)
-        genes.index_copy_(0, crossed, torch.where(from_donor, donor_genes, genes.index_select(0, crossed)))
-        donor_promoters = population.promoters.index_select(0, donors)
-        promoters.index_copy_(0, crossed, torch.where(from_second, donor_promoters, promoters.index_select(0, crossed)))
+        cross_rows(
+            genes, crossed, from_second[:, layout.gene_unit.to(device)], population.genes.index_select(0, donors)
+        )
+        cross_rows(promoters, crossed, from_second, population.promoters.index_select(0, donors))
     crossed, from_second = crossover_mask(len(first), layout.n_units, config.promoter_crossover_rate, generator, device)
     if len(crossed):
-        donor_promoters = population.promoters.index_select(0, second.index_select(0, crossed))
-        promoters.index_copy_(0, crossed, torch.where(from_second, donor_promoters, promoters.index_select(0, crossed)))
+        cross_rows(
+            promoters, crossed, from_second, population.promoters.index_select(0, second.index_select(0, crossed))
+        )
     if scales is not None:
         noise = torch.randn(len(scales), generator=generator, device=device, dtype=scales.dtype)
         scales = (scales * (config.mutation_adaptation * noise).exp()).clamp_(min=MIN_MUTATION_SCALE)
@@ -79,6 +79,12 @@ def reproduce(
     flat = promoters.view(-1)
     flat[flipped] = ~flat[flipped]
     return Population(population.arch, promoters, genes, scales)
+
+
+def cross_rows(offspring: torch.Tensor, crossed: torch.Tensor, from_donor: torch.Tensor, donor: torch.Tensor) -> None:
+    """In place, rows ``crossed`` ``[C]`` of ``offspring`` take the ``donor`` rows' values
+    ``[C, ...]`` where ``from_donor`` ``[C, ...]`` is True."""
+    offspring.index_copy_(0, crossed, torch.where(from_donor, donor, offspring.index_select(0, crossed)))
 
 
 def crossover_mask(
