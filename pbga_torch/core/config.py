@@ -82,8 +82,13 @@ class PBGAConfig:
             the next generation, so its descent goes on where it stopped. It needs a
             memory: a fitness function gives no gradient, and refinement is not used with one.
         refinement_rate: Adam's step size for the refinement (> 0).
-        refined: :class:`Refined`, ``"elites"`` (the best expresser of each output) or
-            ``"population"`` (every individual).
+        refined: :class:`Refined`, ``"elites"`` (the best ``refined_per_output``
+            expressers of each output) or ``"population"`` (every individual).
+        refined_per_output: with ``refined="elites"``, how many of the best expressers of
+            each output are refined (>= 1): with 1 only the current best, whose lineage
+            then keeps its architecture, since an offspring that expresses another unit
+            is judged before any refinement and seldom beats a refined elite; with more,
+            such an offspring gets the gradient steps that can make its extra unit pay.
         inheritance: :class:`Inheritance`, ``"lamarckian"`` (refined genes are written
             back and inherited) or ``"baldwinian"`` (they give the fitness and the world
             model only).
@@ -113,6 +118,7 @@ class PBGAConfig:
     refinement_steps: int = setting(30, Integer(low=0))
     refinement_rate: float = setting(0.01, POSITIVE)
     refined: Refined = setting(Refined.elites, OneOf(Refined))
+    refined_per_output: int = setting(1, Integer(low=1))
     inheritance: Inheritance = setting(Inheritance.lamarckian, OneOf(Inheritance))
     scaling: Scaling = setting(Scaling.none, OneOf(Scaling))
     eval_budget_bytes: int = setting(256 * 2**20, Integer(low=1))

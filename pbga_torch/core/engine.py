@@ -265,8 +265,10 @@ class PBGA:
             (None when ``adam`` is None).
         """
         if self.config.refined == Refined.elites:
-            finite = torch.isfinite(errors).any(0)
-            rows = torch.unique(errors[:, finite].argmin(0))
+            finite = errors[:, torch.isfinite(errors).any(0)]  # [P, outputs anyone expresses]
+            # a stable sort: of tied individuals (an elite and its unchanged copy) the first
+            best = finite.sort(dim=0, stable=True).indices[: self.config.refined_per_output]
+            rows = torch.unique(best[torch.isfinite(finite.gather(0, best))])
         else:
             rows = torch.arange(len(population), device=self.device)
         genes = population.genes

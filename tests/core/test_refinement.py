@@ -107,6 +107,30 @@ def test_an_elite_carries_its_adam_state_and_offspring_start_fresh():
     assert pb.PBGA(ARCH, dataclasses.replace(config, inheritance="baldwinian"), seed=0).adam is None
 
 
+@pytest.mark.parametrize("per_output", [1, 3, 100])
+def test_the_best_refined_per_output_expressers_of_each_output_are_refined_and_no_others(per_output):
+    config = pb.PBGAConfig(population=40, refinement_steps=2, refined_per_output=per_output)
+    engine = pb.PBGA(ARCH, config, seed=3)
+    memory = filled_memory(40)
+    population = engine.population
+    population.genes[5] = population.genes[4]  # a tie: 4 and 5 are one individual twice
+    population.promoters[5] = population.promoters[4]
+    assert population.output_patterns()[4].any()
+    errors = engine.evaluate(memory, population)
+    errors[4:6] = torch.where(torch.isfinite(errors[4]), 0.0, torch.inf)  # and the best of their outputs
+    refined, refined_errors, _ = engine.refine(memory, population, errors)
+    changed = set((refined.genes != population.genes).any(1).nonzero().flatten().tolist())
+    expected = set()
+    for output in range(ARCH.n_outputs):
+        expressers = torch.isfinite(errors[:, output]).nonzero().flatten().tolist()
+        # lowest error first; of tied individuals the lower index
+        expected |= set(sorted(expressers, key=lambda k: (float(errors[k, output]), k))[:per_output])
+    assert changed == expected
+    assert 4 in changed and (5 in changed) == (per_output > 1)
+    unchanged = sorted(set(range(len(population))) - changed)
+    assert torch.equal(refined_errors[unchanged], errors[unchanged])
+
+
 def test_lamarckian_refinement_writes_the_refined_genes_back_and_beats_evolution_alone():
     base = pb.PBGAConfig(population=60, refinement_steps=0)
     alone = run(base, 30)
