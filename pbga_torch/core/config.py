@@ -38,8 +38,10 @@ class PBGAConfig:
     Optuna sweep over the world-model task suite (``benchmarks/suite``, README "Tuned
     defaults"): 40 trials on seeds 0 and 1, checked with each task left out and on
     seeds 2-4. Gradient refinement is on (``refinement_steps=30``) because on that suite
-    it lowers the error about 3x at equal learning time, on held-out seeds too (README
-    "Where it stands"). The ``pbga`` app's tasks keep the settings they were measured
+    it lowers the error about 3x at equal learning time, on held-out seeds too, and
+    reaches the 8 best expressers of each output (``refined_per_output``), which lowered
+    it 4-5x more on the suite's synthetic tasks, on held-out seeds too (README "Where it
+    stands"). The ``pbga`` app's tasks keep the settings they were measured
     with (``configs/pbga/default.yaml``: evolution alone, whose online world models
     refinement fits to their small memories).
 
@@ -87,8 +89,9 @@ class PBGAConfig:
         refined_per_output: with ``refined="elites"``, how many of the best expressers of
             each output are refined (>= 1): with 1 only the current best, whose lineage
             then keeps its architecture, since an offspring that expresses another unit
-            is judged before any refinement and seldom beats a refined elite; with more,
-            such an offspring gets the gradient steps that can make its extra unit pay.
+            is judged before any refinement and seldom beats a refined elite; with more
+            (8 by default), such an offspring gets the gradient steps that can make its
+            extra unit pay.
         inheritance: :class:`Inheritance`, ``"lamarckian"`` (refined genes are written
             back and inherited) or ``"baldwinian"`` (they give the fitness and the world
             model only).
@@ -118,7 +121,7 @@ class PBGAConfig:
     refinement_steps: int = setting(30, Integer(low=0))
     refinement_rate: float = setting(0.01, POSITIVE)
     refined: Refined = setting(Refined.elites, OneOf(Refined))
-    refined_per_output: int = setting(1, Integer(low=1))
+    refined_per_output: int = setting(8, Integer(low=1))
     inheritance: Inheritance = setting(Inheritance.lamarckian, OneOf(Inheritance))
     scaling: Scaling = setting(Scaling.none, OneOf(Scaling))
     eval_budget_bytes: int = setting(256 * 2**20, Integer(low=1))

@@ -33,7 +33,7 @@ from pbga_torch.core.genome import Population
 class Refined(enum.StrEnum):
     """Which individuals a generation refines."""
 
-    elites = "elites"  #: the best expresser of each output (at most n_outputs individuals)
+    elites = "elites"  #: the best ``refined_per_output`` expressers of each output (their union)
     population = "population"  #: every individual
 
 

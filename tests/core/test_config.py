@@ -16,6 +16,7 @@ import pbga_torch as pb
         ("mutation_scale", 0.0, "mutation_scale must be a number > 0, got 0.0"),
         ("init_scale", -1.0, "init_scale must be a number > 0"),
         ("tournament_size", 0, "tournament_size must be an integer >= 1, got 0"),
+        ("refined_per_output", 0, "refined_per_output must be an integer >= 1, got 0"),
         ("eval_budget_bytes", 0, "eval_budget_bytes must be an integer >= 1"),
         ("elitism", "yes", "elitism must be true or false"),
         ("dtype", "float16", r"dtype must be one of \['float32', 'float64'\], got 'float16'"),

@@ -157,7 +157,8 @@ def test_elites_survive_unchanged_and_are_re_evaluated_on_the_memory_as_it_is_no
     x, y = stream(60)
     memory = pb.ShortTermMemory(30, 3, 2)
     memory.add(x[:30], y[:30])
-    engine = pb.PBGA(ARCH, pb.PBGAConfig(population=80), seed=1)
+    # evolution alone: with refinement an elite is kept, then refined (tests/core/test_refinement.py)
+    engine = pb.PBGA(ARCH, pb.PBGAConfig(population=80, refinement_steps=0), seed=1)
     engine.step(memory)
     patterns = engine.population.output_patterns()
     best = torch.unique(engine.errors.argmin(0))  # one copy of each distinct elite, in index order

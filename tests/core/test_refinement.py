@@ -95,7 +95,7 @@ def test_a_fresh_descent_is_torch_adam_and_a_carried_state_continues_it():
 
 
 def test_an_elite_carries_its_adam_state_and_offspring_start_fresh():
-    config = pb.PBGAConfig(population=30, refinement_steps=4)
+    config = pb.PBGAConfig(population=30, refinement_steps=4, refined_per_output=1)
     engine = run(config, 5)
     assert engine.adam is not None
     steps = engine.adam.steps
