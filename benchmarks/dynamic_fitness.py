@@ -1,5 +1,6 @@
 """Dynamic fitness: PBGA, its variants (no promoter mutation, rarer promoter flips,
-self-adaptive mutation, gradient refinement) and the fixed-topology GA (with and without
+self-adaptive mutation, gradient refinement, refinement without promoter mutation and
+refinement of the best expresser alone) and the fixed-topology GA (with and without
 refinement) when the function to model switches every ``period`` generations.
 
     python -m benchmarks.dynamic_fitness                      # 10 seeds -> benchmarks/results/dynamic_fitness/
@@ -73,6 +74,13 @@ VARIANTS: dict[str, Callable[[pb.PBGAConfig], pb.PBGAConfig]] = {
     "pbga_rare_promoter_flips": lambda config: dataclasses.replace(config, promoter_mutation_rate=0.002),
     "pbga_self_adaptive": lambda config: dataclasses.replace(config, mutation_adaptation=0.2),
     "pbga_refined": lambda config: dataclasses.replace(config, refinement_steps=REFINEMENT_STEPS),
+    # Is it the promoters that answer a switch, or the refinement of 8 per output?
+    "pbga_refined_no_promoter_mutation": lambda config: dataclasses.replace(
+        config, refinement_steps=REFINEMENT_STEPS, promoter_mutation_rate=0.0
+    ),
+    "pbga_refined_best_alone": lambda config: dataclasses.replace(
+        config, refinement_steps=REFINEMENT_STEPS, refined_per_output=1
+    ),
     "fixed_topology_ga": fixed_topology_config,
     "fixed_topology_ga_refined": lambda config: dataclasses.replace(
         fixed_topology_config(config), refinement_steps=REFINEMENT_STEPS
