@@ -21,7 +21,8 @@ import time
 
 import torch
 
-from benchmarks.refinement_capacity import ADAM_RATE, held_out, memory_of
+from benchmarks.refinement_capacity import ADAM_RATE
+from benchmarks.suite.measure import held_out_errors, training_memory
 from benchmarks.suite.tasks import Memory, build, load_task_settings
 from pbga_torch import Architecture
 from pbga_torch.baselines import AdamMLP
@@ -35,12 +36,12 @@ def oracle_stopped(task: Memory, hidden: tuple[int, ...], seconds: float, seed: 
     checks and the step at which it was measured."""
     arch = Architecture(task.arch.n_inputs, hidden, task.arch.n_outputs)
     adam = AdamMLP(arch, STEPS_PER_CHECK, ADAM_RATE, torch.Generator().manual_seed(seed))
-    memory, start, steps = memory_of(task), time.perf_counter(), 0
+    memory, start, steps = training_memory(task), time.perf_counter(), 0
     lowest, at = float("inf"), 0
     while time.perf_counter() - start < seconds:
         adam.learn(memory)
         steps += STEPS_PER_CHECK
-        error = sum(held_out(task, adam.predict)) / task.arch.n_outputs
+        error = sum(held_out_errors(task, adam.predict)) / task.arch.n_outputs
         if error < lowest:
             lowest, at = error, steps
     return {"final": error, "lowest": lowest, "lowest_at": at, "steps": steps}

@@ -26,9 +26,9 @@ from typing import Any
 
 import torch
 
-from benchmarks.suite.measure import normalized_errors
+from benchmarks.suite.measure import held_out_errors, training_memory
 from benchmarks.suite.tasks import Memory, build, load_task_settings
-from pbga_torch import PBGA, Architecture, PBGAConfig, ShortTermMemory
+from pbga_torch import PBGA, Architecture, PBGAConfig
 from pbga_torch.baselines import AdamMLP
 
 RESULTS = Path(__file__).parent / "results" / "refinement_capacity"
@@ -36,31 +36,18 @@ RESULTS = Path(__file__).parent / "results" / "refinement_capacity"
 POPULATION, ADAM_RATE = 200, 0.01
 
 
-def held_out(task: Memory, predict: Any) -> list[float]:
-    """Held-out MSE / variance per output of ``predict(inputs) -> [B, n_outputs]``."""
-    variance = task.test_targets.var(0, unbiased=False)
-    with torch.no_grad():
-        return normalized_errors(predict(task.test_inputs), task.test_targets, variance).tolist()
-
-
-def memory_of(task: Memory) -> ShortTermMemory:
-    memory = ShortTermMemory(len(task.train_inputs), task.arch.n_inputs, task.arch.n_outputs)
-    memory.add(task.train_inputs, task.train_targets)
-    return memory
-
-
 def evolve(task: Memory, per_output: int, seed: int, seconds: float) -> dict[str, Any]:
     """PBGA with ``refined_per_output=per_output`` for ``seconds``: its generations, held-out
     error per output and the hidden units per layer of each output's best network."""
     engine = PBGA(task.arch, PBGAConfig(population=POPULATION, refined_per_output=per_output), seed=seed)
-    memory, start = memory_of(task), time.perf_counter()
+    memory, start = training_memory(task), time.perf_counter()
     while time.perf_counter() - start < seconds:
         engine.step(memory)
     best = engine.errors.argmin(0)  # [n_outputs] the world model's module of each output
     hidden = engine.population.expressed_units()[best, :-1]  # [n_outputs, n_hidden_layers]
     return {
         "generations": engine.generation,
-        "errors": held_out(task, engine.world_model()),
+        "errors": held_out_errors(task, engine.world_model()),
         "hidden": [tuple(h) for h in hidden.tolist()],
     }
 
@@ -69,11 +56,11 @@ def descend(task: Memory, hidden: tuple[int, ...], seed: int, seconds: float) ->
     """Full-batch Adam on a sigmoid MLP with ``hidden`` units for ``seconds``."""
     arch = Architecture(task.arch.n_inputs, tuple(max(1, h) for h in hidden), task.arch.n_outputs)
     adam = AdamMLP(arch, 100, ADAM_RATE, torch.Generator().manual_seed(seed))
-    memory, start, steps = memory_of(task), time.perf_counter(), 0
+    memory, start, steps = training_memory(task), time.perf_counter(), 0
     while time.perf_counter() - start < seconds:
         adam.learn(memory)
         steps += adam.steps_per_learn
-    return {"hidden": arch.hidden, "steps": steps, "errors": held_out(task, adam.predict)}
+    return {"hidden": arch.hidden, "steps": steps, "errors": held_out_errors(task, adam.predict)}
 
 
 def measure(task_name: str, seeds: list[int], per_output: list[int], seconds: float) -> dict[str, Any]:

@@ -40,6 +40,21 @@ def normalized_errors(predicted: torch.Tensor, targets: torch.Tensor, variance: 
     return (predicted - targets).square().mean(0) / variance
 
 
+def training_memory(task: Memory) -> ShortTermMemory:
+    """A short-term memory holding exactly the task's training pairs."""
+    memory = ShortTermMemory(len(task.train_inputs), task.arch.n_inputs, task.arch.n_outputs)
+    memory.add(task.train_inputs, task.train_targets)
+    return memory
+
+
+def held_out_errors(task: Memory, predict: Callable[[torch.Tensor], torch.Tensor]) -> list[float]:
+    """MSE / variance per output on the task's test pairs of ``predict(inputs [B, n_inputs])
+    -> [B, n_outputs]``, as the suite's tables report it."""
+    with torch.no_grad():
+        predicted = predict(task.test_inputs)
+    return normalized_errors(predicted, task.test_targets, task.test_targets.var(0, unbiased=False)).tolist()
+
+
 def summary(errors: torch.Tensor) -> dict[str, Any]:
     """``errors [n_outputs]`` as the mean, the worst and each output's."""
     return {"mean": float(errors.mean()), "worst": float(errors.max()), "per_output": errors.tolist()}
@@ -85,8 +100,7 @@ def run_memory(task: Memory, peer: Peer, budgets: Sequence[float], times: Sequen
         ``at_budget``: the point of each budget, keyed by the budget as a string.
         A learner that is not anytime learns once; its one point stands for every budget.
     """
-    memory = ShortTermMemory(len(task.train_inputs), task.arch.n_inputs, task.arch.n_outputs)
-    memory.add(task.train_inputs, task.train_targets)
+    memory = training_memory(task)
     variance = task.test_targets.var(0, unbiased=False)
     clock, learns, curve = Clock(), 0, []
     for scheduled in times if peer.anytime else times[:1]:
