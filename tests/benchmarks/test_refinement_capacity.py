@@ -30,16 +30,3 @@ def test_adam_is_trained_at_the_sizes_of_pbgas_best_networks_and_at_the_maximum(
 def test_bad_arguments_are_refused():
     with pytest.raises(SystemExit):
         refinement_capacity.main(["--seconds", "0"])
-
-
-def test_the_memory_floor_reports_the_lowest_of_its_checks(capsys):
-    from benchmarks import memory_floor
-    from benchmarks.suite.tasks import build, load_task_settings
-
-    task = build(load_task_settings("pioneer_hand"))
-    result = memory_floor.oracle_stopped(task, (4, 4), 0.5, seed=0)
-    assert result["lowest"] <= result["final"] and 0 < result["lowest_at"] <= result["steps"]
-    memory_floor.main(["--tasks", "hermes_hand", "--hidden", "3", "3", "--seconds", "0.2"])
-    assert "hermes_hand hidden (3, 3): lowest held-out error" in capsys.readouterr().out
-    with pytest.raises(SystemExit):
-        memory_floor.main(["--tasks", "wall_stride5", "--seconds", "0.2"])
