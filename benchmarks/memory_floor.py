@@ -25,18 +25,15 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import time
 
 import torch
 
-from benchmarks.refinement_capacity import ADAM_RATE
-from benchmarks.suite.measure import held_out_errors, training_memory
+from benchmarks.refinement_capacity import adam_descent
+from benchmarks.suite.measure import held_out_errors
 from benchmarks.suite.tasks import Memory, build, load_task_settings
 from pbga_torch import Architecture
-from pbga_torch.baselines import AdamMLP
 
 ROBOT_MEMORIES = ("hermes_random", "hermes_hand", "pioneer_random", "pioneer_hand")
-STEPS_PER_CHECK = 100
 
 
 def with_history(task: Memory, k: int) -> Memory:
@@ -70,13 +67,8 @@ def history_inputs(inputs: torch.Tensor, targets: torch.Tensor, k: int) -> torch
 def oracle_stopped(task: Memory, hidden: tuple[int, ...], seconds: float, seed: int) -> dict[str, float]:
     """Adam on ``task`` for ``seconds``: the final held-out error, the lowest one of the
     checks, each output's error at that check and the step at which it was measured."""
-    arch = Architecture(task.arch.n_inputs, hidden, task.arch.n_outputs)
-    adam = AdamMLP(arch, STEPS_PER_CHECK, ADAM_RATE, torch.Generator().manual_seed(seed))
-    memory, start, steps = training_memory(task), time.perf_counter(), 0
     lowest, at, per_output = float("inf"), 0, []
-    while time.perf_counter() - start < seconds:
-        adam.learn(memory)
-        steps += STEPS_PER_CHECK
+    for steps, adam in adam_descent(task, hidden, seed, seconds):
         errors = held_out_errors(task, adam.predict)
         error = sum(errors) / task.arch.n_outputs
         if error < lowest:

@@ -19,8 +19,10 @@ Prints a table and writes ``benchmarks/results/refinement_capacity/<task>.json``
 from __future__ import annotations
 
 import argparse
+import collections
 import json
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -34,6 +36,8 @@ from pbga_torch.baselines import AdamMLP
 RESULTS = Path(__file__).parent / "results" / "refinement_capacity"
 #: the suite's population and Adam's step size (benchmarks/suite/conf)
 POPULATION, ADAM_RATE = 200, 0.01
+#: Adam steps per ``learn`` call of :func:`adam_descent`
+STEPS_PER_LEARN = 100
 
 
 def evolve(task: Memory, per_output: int, seed: int, seconds: float) -> dict[str, Any]:
@@ -52,15 +56,25 @@ def evolve(task: Memory, per_output: int, seed: int, seconds: float) -> dict[str
     }
 
 
-def descend(task: Memory, hidden: tuple[int, ...], seed: int, seconds: float) -> dict[str, Any]:
-    """Full-batch Adam on a sigmoid MLP with ``hidden`` units for ``seconds``."""
-    arch = Architecture(task.arch.n_inputs, tuple(max(1, h) for h in hidden), task.arch.n_outputs)
-    adam = AdamMLP(arch, 100, ADAM_RATE, torch.Generator().manual_seed(seed))
+def adam_descent(task: Memory, hidden: tuple[int, ...], seed: int, seconds: float) -> Iterator[tuple[int, AdamMLP]]:
+    """Full-batch Adam on the task's memory, a sigmoid MLP with ``hidden`` units, for
+    ``seconds``: after every :data:`STEPS_PER_LEARN` steps, the steps so far and the
+    learner (the time the caller takes between them counts)."""
+    arch = Architecture(task.arch.n_inputs, hidden, task.arch.n_outputs)
+    adam = AdamMLP(arch, STEPS_PER_LEARN, ADAM_RATE, torch.Generator().manual_seed(seed))
     memory, start, steps = training_memory(task), time.perf_counter(), 0
     while time.perf_counter() - start < seconds:
         adam.learn(memory)
-        steps += adam.steps_per_learn
-    return {"hidden": arch.hidden, "steps": steps, "errors": held_out_errors(task, adam.predict)}
+        steps += STEPS_PER_LEARN
+        yield steps, adam
+
+
+def descend(task: Memory, hidden: tuple[int, ...], seed: int, seconds: float) -> dict[str, Any]:
+    """Full-batch Adam on a sigmoid MLP with ``hidden`` units (at least 1 a layer) for
+    ``seconds``: its steps and final held-out errors."""
+    hidden = tuple(max(1, h) for h in hidden)
+    ((steps, adam),) = collections.deque(adam_descent(task, hidden, seed, seconds), maxlen=1)  # the last
+    return {"hidden": hidden, "steps": steps, "errors": held_out_errors(task, adam.predict)}
 
 
 def measure(task_name: str, seeds: list[int], per_output: list[int], seconds: float) -> dict[str, Any]:
