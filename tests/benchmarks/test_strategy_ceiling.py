@@ -62,7 +62,8 @@ def test_the_search_writes_its_held_out_table(tmp_path, capsys):
         + [f"--out={tmp_path}"]
     )
     [written] = tmp_path.iterdir()
-    assert written.name == "hermes_seed0_mdb.evaluation_episodes-3_mdb.evaluation_steps-30_episodes-2_generations-1.json"
+    searched = "episodes-2_generations-1"
+    assert written.name == f"hermes_seed0_mdb.evaluation_episodes-3_mdb.evaluation_steps-30_{searched}.json"
     result = json.loads(written.read_text())
     assert len(result["training_curve"]) == 1
     assert set(result["held_out"]) == {"0", "1"}
