@@ -121,7 +121,7 @@ class Diagnosis:
 
     @property
     def start(self) -> int:
-        return task._evaluation_seed(self.seed)
+        return task.evaluation_seed(self.seed)
 
     def search(self, brain: MDB, generations: int) -> list[dict[str, float]]:
         """Item 1: the best strategy's predicted and achieved satisfaction before (when the

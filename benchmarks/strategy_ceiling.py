@@ -46,7 +46,7 @@ from benchmarks.suite.peers import DenseNetworks, require_evotorch
 from pbga_torch.core.genome import Architecture
 from pbga_torch.mdb.body import action_to_unit
 from pbga_torch.mdb.evaluation import Controller, Episode, Evaluation, play_episodes, run_episode
-from pbga_torch.tasks.mdb import _evaluation_seed
+from pbga_torch.tasks.mdb import evaluation_seed
 
 RESULTS = Path(__file__).parent / "results" / "strategy_ceiling"
 #: Resets of the search's training episodes and of the imitation's episodes: apart from
@@ -205,7 +205,7 @@ def main(argv: list[str] | None = None) -> None:
     held_out: dict[str, dict[str, Any]] = {}
     networks = {"imitation": start, "search centre": centre, "search best on training": best["parameters"]}
     for seed in args.seeds:
-        resets = [_evaluation_seed(seed) + k for k in range(local.run.settings.mdb.evaluation_episodes)]
+        resets = [evaluation_seed(seed) + k for k in range(local.run.settings.mdb.evaluation_episodes)]
         row = {name: summary(played) for name, played in zip(networks, play(list(networks.values()), resets))}
         hand = Controller(local.run.settings.robot.hand_controller)
         row["hand_controller"] = summary(

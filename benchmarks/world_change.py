@@ -111,7 +111,7 @@ def run(overrides: list[str], variant: str, plan: Plan) -> dict[str, Any]:
     body = settings.robot.body(train)
     brain = MDB(body, int(np.prod(train.observation_space.shape)), mdb, pbga, seed)
     robot = Robot(train, body, seed)
-    start = task._evaluation_seed(seed)
+    start = task.evaluation_seed(seed)
 
     def success(policy: Any, mirrored: bool, iteration: int | None = None) -> float:
         played.mirrored = mirrored

@@ -293,7 +293,7 @@ def _run(
         },
     )
 
-    evaluations = Evaluations(workers, local_env, body, config, _evaluation_seed(seed), state, logger)
+    evaluations = Evaluations(workers, local_env, body, config, evaluation_seed(seed), state, logger)
     evaluations.restart(state.unfinished)
     if checkpoint is None:
         policies = baseline_policies(body.n_actions, robot_config.straight, robot_config.hand_controller, seed)
@@ -301,7 +301,7 @@ def _run(
             policies |= {f"{name}_mirrored": MirroredPolicy(p, STEERING) for name, p in policies.items()}
         evaluations.baselines(policies)
         state.paths["hand_controller"] = record_paths(
-            policies["hand_controller"], local_env, body, PATH_EPISODES, config.evaluation_steps, _evaluation_seed(seed)
+            policies["hand_controller"], local_env, body, PATH_EPISODES, config.evaluation_steps, evaluation_seed(seed)
         )
 
     def save() -> None:
@@ -329,7 +329,7 @@ def _run(
                 raise KeyboardInterrupt(f"stopped by signal {stop.requested} after iteration {brain.iterations}")
     traced = MirroredSteering(local_env, STEERING)  # the world of the last iteration
     traced.mirrored = robot_config.steering_mirrored(config.iterations - 1)
-    final = trace(brain, Robot(traced, body, _evaluation_seed(seed) + config.evaluation_episodes), config.trace_steps)
+    final = trace(brain, Robot(traced, body, evaluation_seed(seed) + config.evaluation_episodes), config.trace_steps)
     model = brain.world_model()
     files = _save_models(output_dir, brain, model)  # while the last evaluation is played
     evaluations.collect(wait=True)
@@ -429,7 +429,7 @@ def _iterate(
                 brain.body,
                 PATH_EPISODES,
                 config.evaluation_steps,
-                _evaluation_seed(settings.run.seed),
+                evaluation_seed(settings.run.seed),
             )
 
 
@@ -756,8 +756,10 @@ def _make_registered_env(env_id: str, kwargs: dict[str, Any]) -> gym.Env:
     return gym.make(env_id, **kwargs)
 
 
-def _evaluation_seed(seed: int) -> int:
-    """Evaluation episodes draw their own start poses, apart from the training episodes'."""
+def evaluation_seed(seed: int) -> int:
+    """The reset seed of a run's first evaluation episode: episode k of every evaluation
+    (and of the baselines) of ``pbga seed=seed`` starts from ``reset(seed=evaluation_seed(seed)
+    + k)``, apart from the training episodes' resets."""
     return 1_000_000 + 1000 * seed
 
 

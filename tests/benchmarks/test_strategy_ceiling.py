@@ -11,7 +11,7 @@ import torch
 
 from benchmarks import strategy_ceiling
 from pbga_torch.mdb.evaluation import Controller, Episode, evaluate
-from pbga_torch.tasks.mdb import _evaluation_seed
+from pbga_torch.tasks.mdb import evaluation_seed
 
 
 def test_the_imitation_fits_the_hand_controller_on_its_own_observations():
@@ -37,9 +37,9 @@ def test_a_network_plays_the_episodes_evaluate_plays():
     strategies = strategy_ceiling.Strategies(["robot=hermes"])
     generator = torch.Generator().manual_seed(1)
     parameters = torch.randn(strategies.networks.n_parameters, generator=generator).numpy()
-    played = strategies.play(parameters, [_evaluation_seed(0) + k for k in range(3)], 30)
+    played = strategies.play(parameters, [evaluation_seed(0) + k for k in range(3)], 30)
     policy = strategy_ceiling.DenseStrategy(strategies.networks, parameters, tuple(strategies.run.body.perception))
-    expected = evaluate(policy, strategies.run.env, strategies.run.body, 3, 30, _evaluation_seed(0))
+    expected = evaluate(policy, strategies.run.env, strategies.run.body, 3, 30, evaluation_seed(0))
     assert strategy_ceiling.summary(played) == {
         "success": expected.success,
         "satisfaction": expected.satisfaction,
@@ -72,7 +72,7 @@ def test_the_search_writes_its_held_out_table(tmp_path, capsys):
     # The hand controller's row is the run's baseline on the run's evaluation episodes.
     strategies = strategy_ceiling.Strategies(overrides)
     hand = Controller(strategies.run.settings.robot.hand_controller)
-    expected = evaluate(hand, strategies.run.env, strategies.run.body, 3, 30, _evaluation_seed(1))
+    expected = evaluate(hand, strategies.run.env, strategies.run.body, 3, 30, evaluation_seed(1))
     assert result["held_out"]["1"]["hand_controller"]["success"] == expected.success
     assert result["held_out"]["1"]["hand_controller"]["satisfaction"] == pytest.approx(expected.satisfaction)
     assert "| mean success |" in capsys.readouterr().out
