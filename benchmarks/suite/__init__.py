@@ -6,17 +6,21 @@ fixed set of tasks, under equal learning-time budgets, in one process each.
         learner=pbga,fixed_ga,snes,cmaes,ga,adam,least_squares,persistence seed=0,1,2 \\
         hydra/launcher=joblib hydra.launcher.n_jobs=1                   # a sweep
     python -m benchmarks.suite.report multirun/suite/<time>             # -> benchmarks/results/suite/
-    python -m benchmarks.suite -m hparams_search=pbga_optuna            # Optuna tunes PBGAConfig
-    python -m benchmarks.suite.tune_report multirun/suite_tune/<time> --defaults <jobs> \\
-        --held-out <jobs>                                               # ... checked
+    python -m benchmarks.suite -m hparams_search=snes_optuna            # Optuna tunes a learner on
+                                                   # validation pairs (pbga, snes, cmaes, adam, multistart_adam)
+    python -m benchmarks.suite.tune_report multirun/suite_tune/snes/<time> --seeds 3 4 5 6 7
+                                                   # each task left out: its test pairs, held-out seeds
     python -m benchmarks.suite.record                                   # re-record the robot tasks
+
+Every fixed memory has training, validation and test pairs: learners learn from the
+training pairs, tuning reads the validation pairs, the tables report the test pairs.
 
 - :mod:`~benchmarks.suite.tasks`: the tasks (``conf/task/``, one file each);
 - :mod:`~benchmarks.suite.peers`: the learners (``conf/learner/``);
-- :mod:`~benchmarks.suite.measure`: the error on held-out data against learning time;
+- :mod:`~benchmarks.suite.measure`: the validation and test errors against learning time;
 - :mod:`~benchmarks.suite.app`: the Hydra job; :mod:`~benchmarks.suite.report`: the tables
-  and figures of a sweep; :mod:`~benchmarks.suite.tune_report`: an Optuna sweep checked
-  with each task left out and on held-out seeds; :mod:`~benchmarks.suite.record`: the
+  and figures of a sweep; :mod:`~benchmarks.suite.tune_report`: a learner's Optuna sweep,
+  each task left out of the choice in turn and run on held-out seeds; :mod:`~benchmarks.suite.record`: the
   robot tasks' data files.
 
 Every file the reports write carries its provenance (commit, date, machine:

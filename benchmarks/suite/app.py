@@ -55,7 +55,7 @@ class SuiteConfig:
         threads: torch intra-op threads (>= 1); 1, so learners compare on one core.
         tensorboard: write TensorBoard scalars into the job's folder.
         tasks: names of task files to run one after the other in this job (the Optuna
-            sweep's objective), or null for the ``task`` group's one.
+            sweeps' objective), or null for the ``task`` group's one.
         seeds: learner seeds to run one after the other on every task of the job (the
             Optuna sweep's training seeds, whose errors :func:`objective` averages per
             task), or null for ``seed`` alone.
@@ -100,7 +100,7 @@ def job_settings(cfg: DictConfig) -> JobSettings:
         ConfigError: naming the key.
         ModuleNotFoundError: an EvoTorch learner without evotorch (naming the bench extra).
     """
-    suite = checked(SuiteConfig, {f.name: cfg[f.name] for f in dataclasses.fields(SuiteConfig)}, "")
+    suite = checked_suite({f.name: cfg[f.name] for f in dataclasses.fields(SuiteConfig)})
     learner = learner_settings(cfg.learner)
     if learner.name in EVOTORCH_LEARNERS:
         require_evotorch()
@@ -113,9 +113,23 @@ def job_settings(cfg: DictConfig) -> JobSettings:
     return JobSettings(suite, learner, chosen)
 
 
-def run(settings: JobSettings, out: Path) -> dict[str, Any]:
+def checked_suite(values: dict[str, Any]) -> SuiteConfig:
+    """The top-level settings from their values (a job's config, or a ``result.json``'s ``suite``).
+
+    Raises:
+        ConfigError: naming the key.
+    """
+    return checked(SuiteConfig, values, "")
+
+
+def run(settings: JobSettings, out: Path, chosen_by: dict[str, Any] | None = None) -> dict[str, Any]:
     """Measure the learner on every task of the job; writes ``out/result.json`` and, with
-    ``tensorboard``, ``out/tensorboard/``. Returns what ``result.json`` holds, its provenance aside."""
+    ``tensorboard``, ``out/tensorboard/``. Returns what ``result.json`` holds, its provenance aside.
+
+    Args:
+        chosen_by: how the learner's settings were tuned (:mod:`benchmarks.suite.tune_report`),
+            kept in ``result.json`` as ``"chosen_by"``.
+    """
     suite = settings.suite
     torch.set_num_threads(suite.threads)
     flush_denormals()
@@ -135,6 +149,8 @@ def run(settings: JobSettings, out: Path) -> dict[str, Any]:
         "objective": objective(runs),
         "evotorch": evotorch_version(),
     }
+    if chosen_by is not None:
+        result["chosen_by"] = chosen_by
     if logger is not None:
         logger.hparams(hparams(settings), {"suite/objective": result["objective"]})
         logger.close()
@@ -183,17 +199,20 @@ def run_task(
     else:
         measured = measure.run_stream(task, peer, listen)
         record["generations_per_pair"] = task.generations_per_pair
+        record["seconds_per_pair"] = task.seconds_per_pair
     return {**record, **measured}
 
 
 def objective(runs: list[dict[str, Any]]) -> float:
-    """The job's error: the geometric mean over its tasks of the mean error (MSE / variance)
-    at the largest budget, or over a whole stream, averaged over the seeds of each task;
-    NaN when every task was skipped."""
+    """The job's error, what a sweeper tunes on: the geometric mean over its tasks of the
+    mean error (MSE / variance) on the **validation** pairs at the largest budget (a
+    stream's, which has none: its prequential error), averaged over the seeds of each
+    task; NaN when every task was skipped. It never reads the test pairs."""
     by_task: dict[str, list[float]] = {}
     for r in runs:
         if "skipped" not in r:
-            by_task.setdefault(r["task"], []).append(r["final"]["mean"])
+            final = r["final"]["validation"] if r["kind"] == "memory" else r["final"]
+            by_task.setdefault(r["task"], []).append(final["mean"])
     if not by_task:
         return math.nan
     means = [sum(values) / len(values) for values in by_task.values()]
@@ -206,8 +225,12 @@ def headline(run: dict[str, Any]) -> str:
     if "skipped" in run:
         return f"{who}: skipped ({run['skipped']})"
     final = run["final"]
-    where = f"at {run['budgets'][-1]:g} s" if run["kind"] == "memory" else "prequential"
-    return f"{who}: mean error {final['mean']:.4g}, worst {final['worst']:.4g} {where}"
+    if run["kind"] == "stream":
+        return f"{who}: mean error {final['mean']:.4g}, worst {final['worst']:.4g} prequential"
+    return (
+        f"{who}: test mean error {final['mean']:.4g}, worst {final['worst']:.4g}; "
+        f"validation mean {final['validation']['mean']:.4g} at {run['budgets'][-1]:g} s"
+    )
 
 
 def hparams(settings: JobSettings) -> dict[str, Any]:

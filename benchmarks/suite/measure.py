@@ -6,12 +6,15 @@ summarised as the mean over outputs and the worst output's.
 
 - A fixed memory (:func:`run_memory`): the training set fills a short-term memory and the
   learner calls ``learn`` on it again and again; at each sample time (a geometric grid
-  up to the largest budget, the budgets included) the clock stops and the test set is
-  predicted. Only ``learn`` counts as learning time; assembling a world model and
+  up to the largest budget, the budgets included) the clock stops and the validation
+  and the test sets are predicted. Tuning reads the validation errors, the tables the
+  test errors. Only ``learn`` counts as learning time; assembling a world model and
   predicting do not.
 - A stream (:func:`run_stream`): pairs arrive one at a time; each is predicted before it
   is stored and learnt (prequential), as in :mod:`pbga_torch.tasks.replay`, and the
-  budget is the task's compute per pair.
+  budget is the task's compute per pair: with ``seconds_per_pair``, learning time (so
+  that a generation with gradient refinement costs what it takes), else its
+  ``generations_per_pair``.
 """
 
 from __future__ import annotations
@@ -45,14 +48,6 @@ def training_memory(task: Memory) -> ShortTermMemory:
     memory = ShortTermMemory(len(task.train_inputs), task.arch.n_inputs, task.arch.n_outputs)
     memory.add(task.train_inputs, task.train_targets)
     return memory
-
-
-def held_out_errors(task: Memory, predict: Callable[[torch.Tensor], torch.Tensor]) -> list[float]:
-    """MSE / variance per output on the task's test pairs of ``predict(inputs [B, n_inputs])
-    -> [B, n_outputs]``, as the suite's tables report it."""
-    with torch.no_grad():
-        predicted = predict(task.test_inputs)
-    return normalized_errors(predicted, task.test_targets, task.test_targets.var(0, unbiased=False)).tolist()
 
 
 def summary(errors: torch.Tensor) -> dict[str, Any]:
@@ -94,7 +89,8 @@ def run_memory(task: Memory, peer: Peer, budgets: Sequence[float], times: Sequen
     Returns:
         ``curve``: a point per sample time (``time``: the scheduled one; ``seconds``: the
         learning time when the sample was taken, the first ``learn`` to reach ``time``
-        included; ``cpu_seconds``; ``learns``; ``mean``, ``worst``, ``per_output``), but
+        included; ``cpu_seconds``; ``learns``; ``mean``, ``worst``, ``per_output`` on the
+        test pairs; ``validation``: the same on the validation pairs), but
         for a sample time that the same ``learn`` call passed as the one before, unless
         it is a budget;
         ``at_budget``: the point of each budget, keyed by the budget as a string.
@@ -102,6 +98,7 @@ def run_memory(task: Memory, peer: Peer, budgets: Sequence[float], times: Sequen
     """
     memory = training_memory(task)
     variance = task.test_targets.var(0, unbiased=False)
+    valid_variance = task.valid_targets.var(0, unbiased=False)
     clock, learns, curve = Clock(), 0, []
     for scheduled in times if peer.anytime else times[:1]:
         while learns == 0 or (peer.anytime and clock.seconds < scheduled):
@@ -110,12 +107,14 @@ def run_memory(task: Memory, peer: Peer, budgets: Sequence[float], times: Sequen
         if curve and curve[-1]["learns"] == learns and scheduled not in budgets:
             continue  # the last learn passed this sample time too
         errors = normalized_errors(peer.learner.predict(task.test_inputs), task.test_targets, variance)
+        valid = normalized_errors(peer.learner.predict(task.valid_inputs), task.valid_targets, valid_variance)
         point = {
             "time": scheduled,
             "seconds": clock.seconds,
             "cpu_seconds": clock.cpu_seconds,
             "learns": learns,
             **summary(errors),
+            "validation": summary(valid),
         }
         curve.append(point)
         listen(point)
@@ -128,9 +127,14 @@ def run_stream(task: Stream, peer: Peer, listen: Listener) -> dict:
     ``task.predict_change`` every learner but persistence learns and predicts the change,
     calibrated with ``task.calibration_decay``.
 
+    With ``task.seconds_per_pair``, an anytime learner calls ``learn`` after pair t while
+    its learning time is below (t + 1) ``seconds_per_pair`` (none at all after some pairs
+    when one call costs more); the others learn once a pair. The calls are counted
+    (``learns``).
+
     Returns:
         ``curve``: a point every ``task.curve_every`` pairs and at the last (``pairs``
-        predicted so far; learning ``seconds`` and ``cpu_seconds`` so far; ``mean``,
+        predicted so far; learning ``seconds``, ``cpu_seconds`` and ``learns`` so far; ``mean``,
         ``worst``, ``per_output`` of the prequential error so far; ``window_mean``: over
         the pairs since the previous point); ``final``: the prequential error over every
         scored pair, and, on a task with a switch, ``before_switch`` and ``after_switch``.
@@ -139,7 +143,8 @@ def run_stream(task: Stream, peer: Peer, listen: Listener) -> dict:
     memory = ShortTermMemory(task.memory_capacity, task.arch.n_inputs, task.arch.n_outputs, task.memory_policy)
     variance = targets[1:].var(0, unbiased=False)
     squared = torch.zeros(len(inputs) - 1, task.arch.n_outputs)  # row t - 1: pair t's
-    clock, curve, last = Clock(), [], 0
+    clock, curve, last, learns = Clock(), [], 0, 0
+    timed = task.seconds_per_pair is not None and peer.anytime
     change = predicts_change(peer.learner, task.predict_change)
     calibrated = change and task.calibration_decay is not None
     calibration = ChangeCalibration.start(task.arch.n_outputs, task.calibration_decay) if calibrated else None
@@ -151,12 +156,18 @@ def run_stream(task: Stream, peer: Peer, listen: Listener) -> dict:
                 predicted = prequential_prediction(current, predicted, targets[t : t + 1], calibration)
             squared[t - 1] = (predicted[0] - targets[t]).square()
         memory.add(inputs[t : t + 1], change_targets(current, targets[t : t + 1]) if change else targets[t : t + 1])
-        clock.time(lambda: peer.learner.learn(memory))
+        if not timed:
+            clock.time(lambda: peer.learner.learn(memory))
+            learns += 1
+        while timed and (learns == 0 or clock.seconds < (t + 1) * task.seconds_per_pair):
+            clock.time(lambda: peer.learner.learn(memory))
+            learns += 1
         if t > 0 and (t % task.curve_every == 0 or t == len(inputs) - 1):
             point = {
                 "pairs": t,
                 "seconds": clock.seconds,
                 "cpu_seconds": clock.cpu_seconds,
+                "learns": learns,
                 **summary(squared[:t].mean(0) / variance),
                 "window_mean": float((squared[last:t].mean(0) / variance).mean()),
             }

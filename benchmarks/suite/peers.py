@@ -13,14 +13,19 @@
   ``bench`` extra (``pip install -e ".[bench]"``).
 - ``adam``: full-batch Adam on a dense network of the maximum size
   (:class:`pbga_torch.baselines.AdamMLP`).
+- ``multistart_adam``: K networks of the maximum hidden layers per output, each with
+  that output alone, all trained by full-batch Adam in one batched computation; the best
+  of each output's K on the training pairs predicts it (:class:`MultiStartAdam`).
 - ``least_squares``: an affine map fitted once (:class:`pbga_torch.baselines.LeastSquares`).
 - ``persistence``: the next perception is the current one, on tasks whose first inputs
   are the outputs' current values.
 
-One ``learn`` call is one unit of work: on a fixed memory one generation or one Adam
-step, on a stream the task's ``generations_per_pair`` generations, or the Adam steps that
-cost as many forward-pass sample-evaluations
-(:func:`pbga_torch.baselines.equal_compute_steps`).
+One ``learn`` call is one unit of work: on a fixed memory, and on a stream whose budget
+is learning time (``seconds_per_pair``), one generation or one Adam step; on a stream
+budgeted in generations, the task's ``generations_per_pair`` generations, or the Adam
+steps that cost as many forward-pass sample-evaluations
+(:func:`pbga_torch.baselines.equal_compute_steps`; the multi-start's divided by its
+networks).
 """
 
 from __future__ import annotations
@@ -139,6 +144,24 @@ class AdamSettings:
 
 
 @dataclass(frozen=True)
+class MultiStartSettings:
+    """``multistart_adam``.
+
+    Attributes:
+        name: the learner.
+        starts: K, the networks trained for each output (>= 1).
+        learning_rate: Adam's step size (> 0).
+    """
+
+    name: str = setting(rule=Text())
+    starts: int = setting(8, Integer(low=1))
+    learning_rate: float = setting(1e-2, POSITIVE)
+
+    def __post_init__(self) -> None:
+        check_settings(self)
+
+
+@dataclass(frozen=True)
 class PlainSettings:
     """``least_squares`` and ``persistence``: nothing to set."""
 
@@ -148,7 +171,9 @@ class PlainSettings:
         check_settings(self)
 
 
-LearnerSettings = EvolvedSettings | DistributionSettings | GASettings | AdamSettings | PlainSettings
+LearnerSettings = (
+    EvolvedSettings | DistributionSettings | GASettings | AdamSettings | MultiStartSettings | PlainSettings
+)
 LEARNERS: dict[str, type] = {
     "pbga": EvolvedSettings,
     "fixed_ga": EvolvedSettings,
@@ -156,6 +181,7 @@ LEARNERS: dict[str, type] = {
     "cmaes": DistributionSettings,
     "ga": GASettings,
     "adam": AdamSettings,
+    "multistart_adam": MultiStartSettings,
     "least_squares": PlainSettings,
     "persistence": PlainSettings,
 }
@@ -205,7 +231,7 @@ def make_peer(settings: LearnerSettings, task: Task, seed: int, population: int)
         ModuleNotFoundError: an EvoTorch peer without evotorch (naming the ``bench`` extra).
     """
     arch, fixed = task.arch, isinstance(task, Memory)
-    generations = 1 if fixed else task.generations_per_pair
+    generations = 1 if fixed or task.seconds_per_pair is not None else task.generations_per_pair
     name = settings.name
     if name in ("pbga", "fixed_ga"):
         config = settings.pbga_config()
@@ -214,10 +240,14 @@ def make_peer(settings: LearnerSettings, task: Task, seed: int, population: int)
         return Peer(baselines.EvolvedLearner(PBGA(arch, config, seed=seed), generations), anytime=True)
     if name in EVOTORCH_LEARNERS:
         return Peer(EvoTorchPeer(settings, arch, seed, generations, re_evaluate=not fixed), anytime=True)
-    if name == "adam":
-        steps = 1 if fixed else baselines.equal_compute_steps(population, generations)
+    if name in ("adam", "multistart_adam"):
+        timed = fixed or task.seconds_per_pair is not None
+        steps = 1 if timed else baselines.equal_compute_steps(population, generations)
         generator = torch.Generator().manual_seed(seed)
-        return Peer(baselines.AdamMLP(arch, steps, settings.learning_rate, generator), anytime=True)
+        if name == "adam":
+            return Peer(baselines.AdamMLP(arch, steps, settings.learning_rate, generator), anytime=True)
+        steps = max(1, steps // (settings.starts * arch.n_outputs))
+        return Peer(MultiStartAdam(arch, settings.starts, steps, settings.learning_rate, generator), anytime=True)
     if name == "least_squares":
         return Peer(baselines.LeastSquares(arch.n_outputs), anytime=False)
     if not task.persistence:
@@ -364,3 +394,63 @@ class EvoTorchPeer:
             self.best = candidates[self.fitness(candidates).argmin()]
         with torch.no_grad():
             return self.networks.forward(self.best[None], inputs)[0].T
+
+
+class MultiStartAdam:
+    """K dense sigmoid networks per output, each of the maximum hidden layers and a single
+    output unit, trained by full-batch Adam in one batched computation: every step is one
+    forward and one backward pass of all ``K n_outputs`` networks (:class:`DenseNetworks`).
+    Adam's update is elementwise, so each network trains as it would alone. Output j is
+    predicted by the one of its K networks with the least MSE on the training pairs of the
+    last ``learn``.
+
+    Args:
+        arch: the maximum architecture.
+        starts: K, the networks of each output.
+        steps_per_learn: Adam steps per ``learn`` call.
+        learning_rate: Adam's step size.
+        generator: for the initial weights, uniform in +-1/sqrt(fan-in) as
+            :class:`~pbga_torch.baselines.AdamMLP`'s.
+    """
+
+    def __init__(
+        self, arch: Architecture, starts: int, steps_per_learn: int, learning_rate: float, generator: torch.Generator
+    ) -> None:
+        self.networks = DenseNetworks(Architecture(n_inputs=arch.n_inputs, hidden=arch.hidden, n_outputs=1))
+        self.starts, self.n_outputs = starts, arch.n_outputs
+        self.steps_per_learn = steps_per_learn
+        # Row k n_outputs + j: the k-th network of output j.
+        parameters = torch.empty(starts * arch.n_outputs, self.networks.n_parameters)
+        offset = 0
+        for width, fan_in in self.networks.layers:
+            size = width * (fan_in + 1)  # the weights, then the biases
+            bound = 1.0 / fan_in**0.5
+            parameters[:, offset : offset + size].uniform_(-bound, bound, generator=generator)
+            offset += size
+        self.parameters = parameters.requires_grad_()
+        self.optimizer = torch.optim.Adam([self.parameters], lr=learning_rate)
+        self.memory: ShortTermMemory | None = None
+        self.chosen: torch.Tensor | None = None  # [n_outputs] rows of the predicting networks
+
+    def errors(self, inputs: torch.Tensor, targets: torch.Tensor) -> torch.Tensor:
+        """The MSE of every network on its output, ``[K n_outputs]``, for ``inputs [B,
+        n_inputs]`` and ``targets [B, n_outputs]``."""
+        predicted = self.networks.forward(self.parameters, inputs)[:, 0]  # [K n_outputs, B]
+        return (predicted - targets.T.repeat(self.starts, 1)).square().mean(1)
+
+    def learn(self, memory: ShortTermMemory) -> None:
+        self.memory = memory
+        for _ in range(self.steps_per_learn):
+            self.optimizer.zero_grad()
+            self.errors(memory.inputs, memory.targets).sum().backward()
+            self.optimizer.step()
+        self.chosen = None
+
+    def predict(self, inputs: torch.Tensor) -> torch.Tensor:
+        if self.memory is None:
+            raise RuntimeError("predict() needs learn() first")
+        with torch.no_grad():
+            if self.chosen is None:
+                errors = self.errors(self.memory.inputs, self.memory.targets).view(self.starts, self.n_outputs)
+                self.chosen = errors.argmin(0) * self.n_outputs + torch.arange(self.n_outputs)
+            return self.networks.forward(self.parameters[self.chosen], inputs)[:, 0].T

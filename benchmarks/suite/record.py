@@ -8,8 +8,9 @@ A pair is what the MDB stores (:meth:`pbga_torch.mdb.MDB.remember` without the c
 targets): inputs ``[perception, unit action]``, target the next perception, continued
 across the wrap of a circular entry (:meth:`pbga_torch.mdb.Body.continued`). The robot
 runs its episodes one after the other (:class:`pbga_torch.mdb.Robot` resets an ended one);
-a step the simulator refused (a fault or a bad reading) gives no pair. The training set
-and the test set are recorded from their own seeds, so the test episodes are held out.
+a step the simulator refused (a fault or a bad reading) gives no pair. The training, the
+validation and the test set are recorded from their own seeds, so the validation and
+test episodes are held out.
 """
 
 from __future__ import annotations
@@ -80,14 +81,15 @@ def record_pairs(settings: RecordedTask, seed: int, pairs: int) -> tuple[np.ndar
 
 
 def record(settings: RecordedTask) -> Path:
-    """Record a task's training and test sets into its data file; returns the path."""
+    """Record a task's training, validation and test sets into its data file; returns the path."""
     train_inputs, train_targets, train_counts = record_pairs(settings, settings.train_seed, settings.train_pairs)
+    valid_inputs, valid_targets, valid_counts = record_pairs(settings, settings.valid_seed, settings.valid_pairs)
     test_inputs, test_targets, test_counts = record_pairs(settings, settings.test_seed, settings.test_pairs)
     config = robot_config(settings)
     meta = {
         "recording": settings.recording(),
         "perception_names": list(config.perception_names),
-        "counts": {"train": train_counts, "test": test_counts},
+        "counts": {"train": train_counts, "valid": valid_counts, "test": test_counts},
         "versions": {"pbga_torch": pbga_torch.__version__, "mujoco": mujoco.__version__},
     }
     DATA.mkdir(exist_ok=True)
@@ -95,6 +97,8 @@ def record(settings: RecordedTask) -> Path:
         settings.path,
         train_inputs=train_inputs,
         train_targets=train_targets,
+        valid_inputs=valid_inputs,
+        valid_targets=valid_targets,
         test_inputs=test_inputs,
         test_targets=test_targets,
         meta=np.array(json.dumps(meta)),

@@ -11,7 +11,8 @@ Writes into ``--out`` (default ``benchmarks/results/suite``), through
   of the mean error over outputs (MSE / variance; the worst output's in brackets), then
   each learner's ratio to the best evolutionary peer (the lowest median of fixed_ga, snes,
   cmaes and ga) and to Adam, and the generations (or Adam steps) each made; the same for
-  the streams' prequential errors, with the learning time each spent;
+  the streams' prequential errors, with the learning time and the ``learn`` calls each
+  spent;
 - ``<task>.png``: each task's error against learning time (fixed memories; median over
   seeds, the band their range) or its windowed prequential error along the stream.
 """
@@ -58,7 +59,7 @@ def load_runs(
         for path, result in sweep_results([folder], "result.json"):
             jobs.append({"file": str(path), **result["provenance"]})
             for run in result["runs"]:
-                name = variant_name(run["learner"], result["learner_settings"])
+                name = variant_name(run["learner"], result["learner_settings"], "chosen_by" in result)
                 run = {**run, "learner": name if tag is None else f"{name} ({tag})"}
                 key = (run["task"], run["learner"], run["seed"])
                 if key in seen:
@@ -70,10 +71,13 @@ def load_runs(
     return runs, jobs
 
 
-def variant_name(learner: str, settings: dict[str, Any]) -> str:
+def variant_name(learner: str, settings: dict[str, Any], tuned: bool = False) -> str:
     """The learner's column: its name, followed by the engine settings it was given beyond
     the defaults (``"pbga refinement_steps=30"``), so that variants of one learner, run as
-    separate sweeps, sit side by side."""
+    separate sweeps, sit side by side; ``"<learner> tuned"`` for the jobs of
+    :mod:`benchmarks.suite.tune_report`, whose settings differ from task to task."""
+    if tuned:
+        return f"{learner} tuned"
     given = {k: v for k, v in (settings.get("config") or {}).items() if v is not None and k != "population"}
     return " ".join([learner, *(f"{k}={v}" for k, v in sorted(given.items()))])
 
@@ -171,7 +175,7 @@ def markdown(runs: list[dict[str, Any]], jobs: list[dict[str, Any]]) -> str:
     skipped = sorted({(r["task"], r["learner"]) for r in runs if "skipped" in r})
     parts = [
         "# World-model task suite\n",
-        f"{len(runs)} runs, seeds {seeds}; every error is MSE / variance of the held-out targets, "
+        f"{len(runs)} runs, seeds {seeds}; every error is MSE / variance of the test targets, "
         "the mean over outputs (the worst output's in brackets), median over seeds. "
         "Ratios: a learner's median over the best evolutionary peer's (the lowest of "
         f"{', '.join(EVOLUTIONARY)}) / over Adam's; below 1 is better.\n",
@@ -199,10 +203,10 @@ def markdown(runs: list[dict[str, Any]], jobs: list[dict[str, Any]]) -> str:
             if "after_switch" in next(iter(learners.values()))[0]:
                 for part in ("before_switch", "after_switch"):
                     rows[f"{task}, {part.replace('_', ' ')}"] = {n: median_of(r, part) for n, r in learners.items()}
-        generations = sorted({r["generations_per_pair"] for v in streams.values() for rs in v.values() for r in rs})
+        budgets = sorted({stream_budget(r) for v in streams.values() for rs in v.values() for r in rs})
         pairs = {t: next(iter(v.values()))[0]["curve"][-1]["pairs"] + 1 for t, v in streams.items()}
         parts += [
-            f"## Streams (prequential; generations per pair: {', '.join(map(str, generations))}, equal compute)\n",
+            f"## Streams (prequential; per pair: {', '.join(budgets)}, equal compute)\n",
             "Pairs streamed: " + ", ".join(f"{t} {n}" for t, n in pairs.items()) + ".\n",
             error_table(rows),
             "\nRatios (to the best evolutionary peer / to Adam):\n",
@@ -213,6 +217,11 @@ def markdown(runs: list[dict[str, Any]], jobs: list[dict[str, Any]]) -> str:
             for t, v in streams.items()
         }
         parts += ["\nLearning time over the whole stream (s), median over seeds:\n", count_table(seconds, ".3g")]
+        learns = {
+            t: {n: statistics.median(x["curve"][-1]["learns"] for x in r) for n, r in v.items()}
+            for t, v in streams.items()
+        }
+        parts += ["\nLearn calls over the whole stream, median over seeds:\n", count_table(learns, ".0f")]
     if skipped:
         parts.append("\nNot applicable: " + ", ".join(f"{learner} on {task}" for task, learner in skipped) + ".\n")
     processors = sorted(
@@ -220,6 +229,13 @@ def markdown(runs: list[dict[str, Any]], jobs: list[dict[str, Any]]) -> str:
     )
     parts.append(f"\nMachines: {'; '.join(processors)}.\n")
     return "\n".join(parts)
+
+
+def stream_budget(run: dict[str, Any]) -> str:
+    """A stream run's budget per pair: its learning time, or its generations."""
+    if run["seconds_per_pair"] is not None:
+        return f"{run['seconds_per_pair']:g} s of learning"
+    return f"{run['generations_per_pair']} generations"
 
 
 def memory_figure(task: str, learners: dict[str, list[dict[str, Any]]]) -> Figure:
@@ -242,7 +258,7 @@ def memory_figure(task: str, learners: dict[str, list[dict[str, Any]]]) -> Figur
         axes.axvline(budget, color="0.6", linestyle=":", linewidth=1)
     axes.set_xscale("log")
     axes.set_xlabel("learning time (s)")
-    axes.set_ylabel("held-out error")
+    axes.set_ylabel("test error")
     return _finish(figure, axes, task)
 
 

@@ -1,14 +1,20 @@
-"""The suite's tasks: fixed memories (a training and a held-out test set) and streams.
+"""The suite's tasks: fixed memories (a training, a validation and a test set) and streams.
+
+A fixed memory's learners learn from its training pairs only; every choice made by
+tuning (an Optuna sweep of a learner's settings, a setting's default) reads the
+validation pairs only; the test pairs are what the suite reports.
 
 Each task is one file of ``benchmarks/suite/conf/task/``, whose ``kind`` names the settings
 class that reads it (:func:`task_settings`):
 
 - ``synthetic`` (:class:`SyntheticTask`): multi-output functions of uniform inputs in
   [0, 1], drawn from the task's own ``data_seed`` (the learner's seed does not change the
-  data). Output k depends on its own block of inputs (``disjoint``), on a window of inputs
-  that it shares with its neighbours (``overlapping``), or, like every other output, on one
-  feature of all the inputs (``shared``, where one network that computes the feature
-  once should beat one module per output).
+  data; the validation inputs are drawn after the training and test inputs and the
+  function's constants, so ``n_valid`` leaves those as they are). Output k depends on
+  its own block of inputs (``disjoint``), on a window of inputs that it shares with its
+  neighbours (``overlapping``), or, like every other output, on one feature of all the
+  inputs (``shared``, where one network that computes the feature once should beat one
+  module per output).
 - ``recorded`` (:class:`RecordedTask`): the world model of a simulated robot, (perception,
   unit action) -> next perception, encoded as the MDB encodes them
   (:class:`pbga_torch.mdb.Robot`, :meth:`pbga_torch.mdb.Body.continued` across the wrap of
@@ -16,8 +22,8 @@ class that reads it (:func:`task_settings`):
   policy. The pairs are **recorded into files** shipped in ``benchmarks/suite/data/``
   (``python -m benchmarks.suite.record``), not simulated per run: a task takes seconds of
   MuJoCo to record, which every job of a sweep would pay again, and a file keeps the task
-  fixed across MuJoCo releases. Loading checks that the file holds what the task's
-  settings say.
+  fixed across MuJoCo releases. The training, validation and test sets are recorded
+  from their own seeds. Loading checks that the file holds what the task's settings say.
 - ``stream`` (:class:`StreamTask`): the real wall-following log as the replay task reads
   it (:class:`~pbga_torch.tasks.replay.ReplayConfig`,
   :func:`~pbga_torch.tasks.replay.replay_pairs`), scored prequentially; optionally its
@@ -41,7 +47,7 @@ import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from pbga_torch.core.checks import WIDTHS, Each, Integer, Maybe, OneOf, Text, check_settings, setting
+from pbga_torch.core.checks import POSITIVE, WIDTHS, Each, Integer, Maybe, OneOf, Text, check_settings, setting
 from pbga_torch.core.genome import Architecture
 from pbga_torch.core.memory import MemoryPolicy
 from pbga_torch.data.streams import load_stream
@@ -83,7 +89,7 @@ class SyntheticTask:
             reads (>= 2); ``shared`` outputs read all of them.
         stride: s, the first input of output k is k s (``overlapping``; ``disjoint`` uses d);
             with s = 0 every output reads the same d inputs, each through its own function.
-        n_train, n_test: pairs in the training and in the test set (>= 8).
+        n_train, n_valid, n_test: pairs in the training, the validation and the test set (>= 8).
         data_seed: seed of the inputs and of the function's constants.
     """
 
@@ -95,6 +101,7 @@ class SyntheticTask:
     inputs_per_output: int = setting(2, Integer(low=2))
     stride: int = setting(1, Integer(low=0))
     n_train: int = setting(512, Integer(low=8))
+    n_valid: int = setting(512, Integer(low=8))
     n_test: int = setting(2048, Integer(low=8))
     data_seed: int = setting(0, Integer(low=0))
 
@@ -119,9 +126,9 @@ class RecordedTask:
         policy: :class:`Policy`.
         max_steps: the episode length (the environment's ``max_steps``); shorter episodes
             start from more places.
-        train_pairs, test_pairs: pairs recorded for each set (>= 8).
-        train_seed, test_seed: the seed of each set's first reset and random actions; they
-            differ, so the test episodes are held out.
+        train_pairs, valid_pairs, test_pairs: pairs recorded for each set (>= 8).
+        train_seed, valid_seed, test_seed: the seed of each set's first reset and random
+            actions; they differ, so the validation and test episodes are held out.
         hidden: the maximum hidden layers.
     """
 
@@ -130,15 +137,18 @@ class RecordedTask:
     policy: Policy = setting(rule=OneOf(Policy))
     max_steps: int = setting(100, Integer(low=1))
     train_pairs: int = setting(1000, Integer(low=8))
+    valid_pairs: int = setting(1000, Integer(low=8))
     test_pairs: int = setting(1000, Integer(low=8))
     train_seed: int = setting(1, Integer(low=0))
+    valid_seed: int = setting(3, Integer(low=0))
     test_seed: int = setting(2, Integer(low=0))
     hidden: tuple[int, ...] = setting((8, 8), WIDTHS)
 
     def __post_init__(self) -> None:
         check_settings(self)
-        if self.train_seed == self.test_seed:
-            raise ValueError(f"RecordedTask.test_seed must differ from train_seed ({self.train_seed})")
+        seeds = {"train_seed": self.train_seed, "valid_seed": self.valid_seed, "test_seed": self.test_seed}
+        if len(set(seeds.values())) != len(seeds):
+            raise ValueError(f"RecordedTask.train_seed, valid_seed and test_seed must differ, got {seeds}")
 
     @property
     def path(self) -> Path:
@@ -178,9 +188,13 @@ class StreamTask:
         name: the task's name (its file's).
         replay: how the log is read and learnt, as in the replay task: the log, ``stride``,
             ``start``, ``pairs``, the short-term memory and ``hidden``, the budget,
-            ``generations_per_pair`` (the other learners get the same compute per pair),
-            ``predict_change`` and ``calibrate_change`` with ``calibration_decay`` (as in
-            the replay task, both true by default).
+            ``generations_per_pair`` (the other learners get the same compute per pair)
+            unless ``seconds_per_pair`` is set, ``predict_change`` and ``calibrate_change``
+            with ``calibration_decay`` (as in the replay task, both true by default).
+        seconds_per_pair: the budget as learning time per pair (> 0), the same for every
+            learner, so that a generation is counted at what it costs (with gradient
+            refinement several times a plain one); None: ``replay.generations_per_pair``
+            generations a pair, and as many sample-evaluations for Adam.
         switch_at: from this pair on (>= 1) the sensors are rewired; None: never.
         switch_permutation: the rewiring, a permutation of the sensors: after the switch,
             sensor i reads what sensor ``switch_permutation[i]`` read, in the inputs and
@@ -193,6 +207,7 @@ class StreamTask:
     switch_at: int | None = setting(None, Maybe(Integer(low=1)))
     switch_permutation: tuple[int, ...] | None = setting(None, Maybe(Each(Integer(low=0))))
     curve_every: int = setting(10, Integer(low=1))
+    seconds_per_pair: float | None = setting(None, Maybe(POSITIVE))
 
     def __post_init__(self) -> None:
         check_settings(self)
@@ -207,9 +222,12 @@ class Memory:
     Attributes:
         name: the task's name.
         arch: the maximum architecture of every learner.
-        train_inputs: ``[N, n_inputs]``; train_targets: ``[N, n_outputs]``.
+        train_inputs: ``[N, n_inputs]``; train_targets: ``[N, n_outputs]``: what the
+            learners learn from.
+        valid_inputs: ``[V, n_inputs]``; valid_targets: ``[V, n_outputs]``, from the same
+            distribution, never learnt from: what tuning reads.
         test_inputs: ``[M, n_inputs]``; test_targets: ``[M, n_outputs]``, from the same
-            distribution, never learnt from.
+            distribution, never learnt from nor tuned on: what the suite reports.
         output_names: one per output.
         persistence: the first ``n_outputs`` inputs are the current values of the outputs
             (a perception), so persistence is a baseline.
@@ -219,6 +237,8 @@ class Memory:
     arch: Architecture
     train_inputs: torch.Tensor
     train_targets: torch.Tensor
+    valid_inputs: torch.Tensor
+    valid_targets: torch.Tensor
     test_inputs: torch.Tensor
     test_targets: torch.Tensor
     output_names: tuple[str, ...]
@@ -234,7 +254,8 @@ class Stream:
         arch: the maximum architecture of every learner.
         inputs: ``[N, n_inputs]``; targets: ``[N, n_outputs]``, pair t's, in the order streamed.
         memory_capacity, memory_policy: the short-term memory every learner learns from.
-        generations_per_pair: the compute budget per pair.
+        generations_per_pair: the compute budget per pair, unless ``seconds_per_pair``.
+        seconds_per_pair: the learning time per pair of every anytime learner, or None.
         predict_change: the learners but persistence learn the change of the readings and
             predict readings from it (:attr:`~pbga_torch.tasks.replay.ReplayConfig.predict_change`).
         calibration_decay: with ``predict_change``, each learner's changes are calibrated
@@ -258,6 +279,7 @@ class Stream:
     switch_at: int | None
     output_names: tuple[str, ...]
     curve_every: int
+    seconds_per_pair: float | None
     persistence: bool = True
 
 
@@ -300,8 +322,8 @@ def build(settings: TaskSettings) -> Task:
     """The task's tensors (float32).
 
     Raises:
-        ValueError: when an output's test targets hardly vary (variance below
-            :data:`MIN_VARIANCE`), or a recorded task's file is missing or was recorded
+        ValueError: when an output's validation or test targets hardly vary (variance
+            below :data:`MIN_VARIANCE`), or a recorded task's file is missing or was recorded
             with other settings.
     """
     if isinstance(settings, SyntheticTask):
@@ -310,14 +332,15 @@ def build(settings: TaskSettings) -> Task:
         task = load_recorded(settings)
     else:
         task = stream(settings)
-    targets = task.test_targets if isinstance(task, Memory) else task.targets[1:]
-    variance = targets.var(0, unbiased=False)
-    flat = (variance < MIN_VARIANCE).nonzero().squeeze(1).tolist()
-    if flat:
-        raise ValueError(
-            f"task {task.name}: outputs {[task.output_names[k] for k in flat]} have target variance "
-            f"{variance[flat].tolist()} < {MIN_VARIANCE}, too flat to score"
-        )
+    scored = {"validation": task.valid_targets, "test": task.test_targets} if isinstance(task, Memory) else {}
+    for part, targets in (scored or {"stream": task.targets[1:]}).items():
+        variance = targets.var(0, unbiased=False)
+        flat = (variance < MIN_VARIANCE).nonzero().squeeze(1).tolist()
+        if flat:
+            raise ValueError(
+                f"task {task.name}: outputs {[task.output_names[k] for k in flat]} have {part} target variance "
+                f"{variance[flat].tolist()} < {MIN_VARIANCE}, too flat to score"
+            )
     return task
 
 
@@ -350,7 +373,9 @@ SHAPES = (product, wave, bump, ridge)
 
 
 def synthetic(settings: SyntheticTask) -> Memory:
-    """Draw the inputs (uniform in [0, 1]) and compute the targets of a synthetic task."""
+    """Draw the inputs (uniform in [0, 1]) and compute the targets of a synthetic task: the
+    training and test inputs first, then the function's constants, then the validation
+    inputs."""
     generator = torch.Generator().manual_seed(settings.data_seed)
     size = settings.n_train + settings.n_test
     x = torch.rand(size, settings.n_inputs, generator=generator)
@@ -361,18 +386,27 @@ def synthetic(settings: SyntheticTask) -> Memory:
         weights = 0.5 + torch.rand(settings.n_inputs, generator=generator)
         slopes = 4 + 6 * torch.rand(k, generator=generator)
         thresholds = 0.3 + 0.4 * torch.rand(k, generator=generator)
-        z = 0.5 + 0.5 * torch.sin(2 * math.pi * (x @ weights) / weights.sum())
-        y = torch.sigmoid(slopes * (z[:, None] - thresholds))
+
+        def function(u: torch.Tensor) -> torch.Tensor:
+            z = 0.5 + 0.5 * torch.sin(2 * math.pi * (u @ weights) / weights.sum())
+            return torch.sigmoid(slopes * (z[:, None] - thresholds))
     else:
         d = settings.inputs_per_output
         step = d if settings.family == Family.disjoint else settings.stride
-        y = torch.stack([SHAPES[j % len(SHAPES)](x[:, j * step : j * step + d]) for j in range(k)], 1)
+
+        def function(u: torch.Tensor) -> torch.Tensor:
+            return torch.stack([SHAPES[j % len(SHAPES)](u[:, j * step : j * step + d]) for j in range(k)], 1)
+
+    x_valid = torch.rand(settings.n_valid, settings.n_inputs, generator=generator)
+    y, y_valid = function(x), function(x_valid)
     n = settings.n_train
     return Memory(
         name=settings.name,
         arch=Architecture(n_inputs=settings.n_inputs, hidden=settings.hidden, n_outputs=k),
         train_inputs=x[:n],
         train_targets=y[:n],
+        valid_inputs=x_valid,
+        valid_targets=y_valid,
         test_inputs=x[n:],
         test_targets=y[n:],
         output_names=tuple(f"y{j}" for j in range(k)),
@@ -383,7 +417,7 @@ def synthetic(settings: SyntheticTask) -> Memory:
 # Recorded robots ------------------------------------------------------------------------
 
 #: The arrays of a recorded task's file (float32), beside its ``meta`` (a JSON string).
-ARRAYS = ("train_inputs", "train_targets", "test_inputs", "test_targets")
+ARRAYS = ("train_inputs", "train_targets", "valid_inputs", "valid_targets", "test_inputs", "test_targets")
 
 
 def load_recorded(settings: RecordedTask) -> Memory:
@@ -452,4 +486,5 @@ def stream(settings: StreamTask) -> Stream:
         switch_at=settings.switch_at,
         output_names=log.sensor_names,
         curve_every=settings.curve_every,
+        seconds_per_pair=settings.seconds_per_pair,
     )

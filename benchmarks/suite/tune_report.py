@@ -1,28 +1,26 @@
-"""What an Optuna sweep of ``conf/hparams_search/pbga_optuna.yaml`` found, checked so that
-it is not fitted to its seeds or to one task.
+"""A learner's settings tuned on validation pairs, reported on test pairs: each task left
+out of the choice in turn, and run again on seeds no trial ran.
 
-    python -m benchmarks.suite.tune_report SWEEP --defaults DIR [DIR ...] [--held-out DIR ...] \\
-        [--out benchmarks/results/suite_tune]
+    python -m benchmarks.suite -m hparams_search=snes_optuna             # the trials
+    python -m benchmarks.suite.tune_report multirun/suite_tune/snes/<time> --seeds 3 4 5 6 7 \\
+        [--out benchmarks/results/suite_tune/snes]
+    python -m benchmarks.suite.report benchmarks/results/suite_tune/snes <other jobs>   # the tables
 
-- ``SWEEP``: the sweep's folder (``trial_N/result.json``, one job a trial, on the training
-  seeds);
-- ``--defaults``: jobs of ``hparams_search=pbga_optuna`` with the engine's defaults, on the
-  training seeds and on the held-out ones (``python -m benchmarks.suite
-  hparams_search=pbga_optuna 'seeds=[2,3,4]'``, without ``-m``);
-- ``--held-out``: jobs with the best trial's settings on held-out seeds.
+``SWEEP`` is the folder of one learner's Optuna sweep (``conf/hparams_search/``: one
+``trial_N/result.json`` a trial, every task on the training seeds). For each task, the
+settings chosen are those of the trial with the lowest geometric mean over the **other**
+tasks of their mean **validation** error (the seeds' mean at the largest budget); they
+are run on that task alone, on the ``--seeds`` (which must differ from the training
+seeds), with the sweep's budgets and population, in this process, one job after the
+other. Each job writes ``<out>/<task>/result.json`` as the suite's jobs do, with the
+choice in ``"chosen_by"``, so :mod:`benchmarks.suite.report` sets the learner beside the
+others as ``"<learner> tuned"`` and reads its **test** errors.
 
-Every error is a task's mean error (MSE / variance) at the largest budget, averaged over
-the seeds that ran it. Writes ``tune.md`` and ``tune.json`` into ``--out`` (default
-``benchmarks/results/suite_tune``), each with its provenance (:mod:`benchmarks.report`),
-with three tables:
-
-1. the trials, best first, with the objective each returned;
-2. **each task left out in turn**: the trial that the sweep would have chosen without the
-   task (the lowest geometric mean over the other tasks) and its error on the task
-   against the defaults' on the same training seeds, so a ratio below 1 says the choice
-   carries over to a task it did not see;
-3. **held-out seeds**: the best trial's error on every task against the defaults' on
-   seeds no trial ran.
+Writes ``tune.md`` and ``tune.json`` into ``--out`` (default
+``benchmarks/results/suite_tune/<learner>``), each with its provenance
+(:mod:`benchmarks.report`): the trials, best first, with their validation objective, and
+per task the trial chosen without it, its settings, its validation objective over the
+other tasks and its test error (the median over the held-out seeds).
 """
 
 from __future__ import annotations
@@ -30,204 +28,192 @@ from __future__ import annotations
 import argparse
 import math
 import re
+import statistics
 from collections import defaultdict
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 from benchmarks.report import RESULTS, markdown_table, sweep_results, write_json, write_markdown
+from benchmarks.suite import app, tasks
+from benchmarks.suite.peers import learner_settings
 
-#: ``{task: error}``: a task's mean error, averaged over the seeds that ran it.
+#: ``{task: error}``: a task's mean validation error, averaged over the seeds that ran it.
 Errors = dict[str, float]
 
 
-def task_errors(results: Sequence[dict[str, Any]]) -> Errors:
-    """The seeds' mean of each task's final mean error over the runs of ``results``
-    (``result.json`` contents); skipped runs are left out."""
+def validation_errors(result: dict[str, Any]) -> Errors:
+    """The seeds' mean of each task's final mean validation error in one job's
+    ``result.json`` contents; skipped runs are left out."""
     by_task: dict[str, list[float]] = defaultdict(list)
-    for result in results:
-        for run in result["runs"]:
-            if "skipped" not in run:
-                by_task[run["task"]].append(run["final"]["mean"])
+    for run in result["runs"]:
+        if "skipped" not in run:
+            by_task[run["task"]].append(run["final"]["validation"]["mean"])
     return {task: sum(values) / len(values) for task, values in by_task.items()}
-
-
-def seeds_of(results: Sequence[dict[str, Any]]) -> list[int]:
-    """The seeds of the runs of ``results``, sorted."""
-    return sorted({run["seed"] for result in results for run in result["runs"]})
 
 
 def geometric_mean(values: Sequence[float]) -> float:
     return math.exp(sum(math.log(max(v, 1e-12)) for v in values) / len(values))
 
 
-def load(folders: Sequence[Path]) -> list[dict[str, Any]]:
-    """Every ``result.json`` under ``folders``, with its folder as ``"path"``.
-
-    Raises:
-        ValueError: naming the folders when none holds one.
-    """
-    return [{**result, "path": str(path.parent)} for path, result in sweep_results(folders, "result.json")]
-
-
-def trial_number(path: str) -> int:
+def trial_number(path: Path) -> int:
     """The trial of a sweep job's folder (``.../trial_12`` -> 12)."""
-    found = re.search(r"trial_(\d+)$", path)
+    found = re.search(r"trial_(\d+)$", str(path))
     if found is None:
         raise ValueError(f"{path} is not a sweep trial's folder (trial_N)")
     return int(found.group(1))
 
 
-def tuned_settings(result: dict[str, Any]) -> dict[str, Any]:
-    """The engine settings a job set (``learner.config`` entries that are not null), the
-    population aside."""
-    config = result["learner_settings"].get("config") or {}
-    return {k: v for k, v in config.items() if v is not None and k != "population"}
-
-
-def analyse(
-    trials: Sequence[dict[str, Any]], defaults: Sequence[dict[str, Any]], held_out: Sequence[dict[str, Any]]
-) -> dict[str, Any]:
-    """The three tables' contents (see the module docstring).
+def load_trials(sweep: Path) -> dict[int, dict[str, Any]]:
+    """``{trial: result.json contents}`` of a sweep's folder.
 
     Raises:
-        ValueError: when the defaults did not run every task on the trials' seeds, or the
-            held-out jobs share a seed with the trials.
+        ValueError: when there is none, or the trials tuned more than one learner.
     """
-    training_seeds = seeds_of(trials)
-    errors = {trial_number(t["path"]): task_errors([t]) for t in trials}
-    settings = {trial_number(t["path"]): tuned_settings(t) for t in trials}
-    tasks = sorted(set.intersection(*(set(e) for e in errors.values())))
-    chosen_defaults = [d for d in defaults if seeds_of([d]) and set(seeds_of([d])) <= set(training_seeds)]
-    default_training = task_errors(chosen_defaults)
-    if missing := [t for t in tasks if t not in default_training]:
-        raise ValueError(f"the defaults did not run {missing} on the training seeds {training_seeds}")
+    trials = {trial_number(path.parent): result for path, result in sweep_results([sweep], "result.json")}
+    learners = sorted({result["learner"] for result in trials.values()})
+    if len(learners) != 1:
+        raise ValueError(f"{sweep}: the trials tuned the learners {learners}; a sweep tunes one")
+    return trials
+
+
+def choose(trials: dict[int, dict[str, Any]]) -> dict[str, Any]:
+    """The trials ranked on every task's validation error, and each task's choice without it.
+
+    Returns:
+        ``tasks`` (those every trial ran), ``training_seeds``, ``trials`` (best first: its
+        ``objective`` over every task, its learner ``settings``, its ``validation``
+        errors) and ``left_out`` (per task: ``chosen_trial`` and its ``objective`` over
+        the other tasks).
+
+    Raises:
+        ValueError: when the trials share fewer than two tasks.
+    """
+    errors = {trial: validation_errors(result) for trial, result in trials.items()}
+    names = sorted(set.intersection(*(set(e) for e in errors.values())))
+    if len(names) < 2:
+        raise ValueError(f"the trials share the tasks {names}; leaving one out needs two or more")
 
     def score(trial: int, among: Sequence[str]) -> float:
         return geometric_mean([errors[trial][t] for t in among])
 
-    ranked = sorted(errors, key=lambda trial: score(trial, tasks))
-    best = ranked[0]
     left_out = []
-    for task in tasks:
-        others = [t for t in tasks if t != task]
+    for task in names:
+        others = [t for t in names if t != task]
         chosen = min(errors, key=lambda trial: score(trial, others))
-        left_out.append(
-            {
-                "task": task,
-                "chosen_trial": chosen,
-                "error": errors[chosen][task],
-                "defaults": default_training[task],
-                "ratio": errors[chosen][task] / default_training[task],
-            }
-        )
-    report: dict[str, Any] = {
-        "training_seeds": training_seeds,
-        "tasks": tasks,
+        left_out.append({"task": task, "chosen_trial": chosen, "objective": score(chosen, others)})
+    ranked = sorted(errors, key=lambda trial: score(trial, names))
+    return {
+        "learner": next(iter(trials.values()))["learner"],
+        "tasks": names,
+        "training_seeds": sorted({run["seed"] for result in trials.values() for run in result["runs"]}),
         "trials": [
-            {"trial": t, "objective": score(t, tasks), "settings": settings[t], "errors": errors[t]} for t in ranked
+            {
+                "trial": t,
+                "objective": score(t, names),
+                "settings": trials[t]["learner_settings"],
+                "validation": errors[t],
+            }
+            for t in ranked
         ],
-        "defaults": default_training,
-        "best_trial": best,
-        "defaults_objective": geometric_mean([default_training[t] for t in tasks]),
         "left_out": left_out,
-        "left_out_ratio": geometric_mean([row["ratio"] for row in left_out]),
     }
-    if held_out:
-        seeds = seeds_of(held_out)
-        if overlap := sorted(set(seeds) & set(training_seeds)):
-            raise ValueError(f"the held-out jobs ran the training seeds {overlap}")
-        default_held = task_errors([d for d in defaults if set(seeds_of([d])) <= set(seeds)])
-        tuned_held = task_errors(held_out)
-        rows = [
-            {"task": t, "best": tuned_held[t], "defaults": default_held[t], "ratio": tuned_held[t] / default_held[t]}
-            for t in tasks
-            if t in tuned_held and t in default_held
-        ]
-        report["held_out"] = {
-            "seeds": seeds,
-            "settings": tuned_settings(held_out[0]),
-            "rows": rows,
-            "best": geometric_mean([r["best"] for r in rows]),
-            "defaults": geometric_mean([r["defaults"] for r in rows]),
-            "ratio": geometric_mean([r["ratio"] for r in rows]),
-        }
-    return report
+
+
+def run_left_out(
+    trials: dict[int, dict[str, Any]], choice: dict[str, Any], seeds: Sequence[int], out: Path
+) -> dict[str, Any]:
+    """Run each task's chosen settings on the task alone with ``seeds``; each job into
+    ``out/<task>/``. Returns ``choice`` with every left-out row's ``seeds`` and ``test``
+    (the median over them of the mean test error at the largest budget).
+
+    Raises:
+        ValueError: when ``seeds`` share a seed with the trials.
+    """
+    if overlap := sorted(set(seeds) & set(choice["training_seeds"])):
+        raise ValueError(f"the held-out seeds {overlap} are training seeds of the trials")
+    rows = []
+    for row in choice["left_out"]:
+        trial = trials[row["chosen_trial"]]
+        suite = {**trial["suite"], "seed": seeds[0], "seeds": list(seeds), "tasks": None}
+        settings = app.JobSettings(
+            suite=app.checked_suite(suite),
+            learner=learner_settings(trial["learner_settings"]),
+            tasks=[tasks.load_task_settings(row["task"])],
+        )
+        chosen_by = {"trial": row["chosen_trial"], "objective_without_task": row["objective"]}
+        result = app.run(settings, out / row["task"], chosen_by=chosen_by)
+        test = statistics.median(run["final"]["mean"] for run in result["runs"])
+        rows.append({**row, "seeds": list(seeds), "test": test})
+    return {**choice, "left_out": rows}
 
 
 def markdown(report: dict[str, Any]) -> str:
-    """``tune.md``: the three tables."""
-    names = sorted({k for trial in report["trials"] for k in trial["settings"]})
-    lines = [
-        f"# Optuna over the suite: {len(report['trials'])} trials on training seeds {report['training_seeds']}",
-        "",
-        "Error: a task's mean error / variance at the largest budget, the seeds' mean; objective: the "
-        "geometric mean over the tasks (lower is better).",
-        "",
-        f"Defaults on the training seeds: {report['defaults_objective']:.4g}.",
-        "",
-        markdown_table(
-            ["trial", "objective", *names],
+    """``tune.md``: the trials, then each task's choice without it and its test error."""
+
+    def tuned(settings: dict[str, Any]) -> str:
+        config = settings.get("config")
+        values = {k: v for k, v in (config or settings).items() if k not in ("name", "population") and v is not None}
+        return ", ".join(f"{k}={fmt(v)}" for k, v in sorted(values.items()))
+
+    settings_of = {t["trial"]: t["settings"] for t in report["trials"]}
+    return (
+        "\n".join(
             [
-                [t["trial"], f"{t['objective']:.4g}", *(fmt(t["settings"].get(n)) for n in names)]
-                for t in report["trials"]
-            ],
-        ),
-        "",
-        "## Each task left out of the choice in turn (training seeds)",
-        "",
-        "The trial with the lowest geometric mean over the other tasks, on the task it did not see:",
-        "",
-        markdown_table(
-            ["left out", "chosen trial", "its error", "defaults", "ratio"],
-            [
-                [r["task"], r["chosen_trial"], f"{r['error']:.4g}", f"{r['defaults']:.4g}", f"{r['ratio']:.3f}"]
-                for r in report["left_out"]
-            ],
-        ),
-        "",
-        f"Geometric mean of the ratios: {report['left_out_ratio']:.3f} (below 1: the choice carries over).",
-    ]
-    if "held_out" in report:
-        held = report["held_out"]
-        settings = ", ".join(f"{k}={fmt(v)}" for k, v in sorted(held["settings"].items()))
-        lines += [
-            "",
-            f"## Held-out seeds {held['seeds']}: the chosen settings against the defaults",
-            "",
-            f"Settings: {settings}.",
-            "",
-            markdown_table(
-                ["task", "chosen", "defaults", "ratio"],
-                [[r["task"], f"{r['best']:.4g}", f"{r['defaults']:.4g}", f"{r['ratio']:.3f}"] for r in held["rows"]],
-            ),
-            "",
-            f"Geometric means: chosen {held['best']:.4g}, defaults {held['defaults']:.4g}, ratio {held['ratio']:.3f}.",
-        ]
-    return "\n".join(lines) + "\n"
+                f"# {report['learner']} tuned by Optuna: {len(report['trials'])} trials on training seeds "
+                f"{report['training_seeds']}",
+                "",
+                "Objective: the geometric mean over the tasks of a task's mean validation error (MSE / variance "
+                "at the largest budget, the seeds' mean); lower is better.",
+                "",
+                markdown_table(
+                    ["trial", "objective", "settings"],
+                    [[t["trial"], f"{t['objective']:.4g}", tuned(t["settings"])] for t in report["trials"]],
+                ),
+                "",
+                "## Each task left out of the choice in turn",
+                "",
+                "The trial with the lowest validation objective over the other tasks, run on the left-out task's "
+                f"test pairs with the held-out seeds {report['left_out'][0]['seeds']} (median):",
+                "",
+                markdown_table(
+                    ["left out", "chosen trial", "objective without it", "test error", "settings"],
+                    [
+                        [
+                            r["task"],
+                            r["chosen_trial"],
+                            f"{r['objective']:.4g}",
+                            f"{r['test']:.4g}",
+                            tuned(settings_of[r["chosen_trial"]]),
+                        ]
+                        for r in report["left_out"]
+                    ],
+                ),
+            ]
+        )
+        + "\n"
+    )
 
 
 def fmt(value: Any) -> str:
-    if value is None:
-        return "default"
     return f"{value:.4g}" if isinstance(value, float) else str(value)
 
 
 def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("sweep", type=Path, help="the Optuna sweep's folder (trial_N/result.json)")
-    parser.add_argument("--defaults", type=Path, nargs="+", required=True, help="jobs with the defaults")
-    parser.add_argument("--held-out", type=Path, nargs="*", default=[], help="the chosen settings on held-out seeds")
-    parser.add_argument(
-        "--out", type=Path, default=RESULTS / "suite_tune", help="default: benchmarks/results/suite_tune"
-    )
+    parser.add_argument("sweep", type=Path, help="one learner's Optuna sweep folder (trial_N/result.json)")
+    parser.add_argument("--seeds", type=int, nargs="+", required=True, help="held-out learner seeds")
+    parser.add_argument("--out", type=Path, help="default: benchmarks/results/suite_tune/<learner>")
     args = parser.parse_args(argv)
     try:
-        report = analyse(load([args.sweep]), load(args.defaults), load(args.held_out) if args.held_out else [])
+        trials = load_trials(args.sweep)
+        choice = choose(trials)
+        out = args.out or RESULTS / "suite_tune" / choice["learner"]
+        report = run_left_out(trials, choice, args.seeds, out)
     except ValueError as error:
         parser.error(str(error))
-    write_json(args.out / "tune.json", report, indent=1)
-    write_markdown(args.out / "tune.md", markdown(report))
+    write_json(out / "tune.json", report, indent=1)
+    write_markdown(out / "tune.md", markdown(report))
     print(markdown(report))
 
 

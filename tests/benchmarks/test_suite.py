@@ -9,13 +9,16 @@ import importlib.util
 import itertools
 import json
 import math
+import statistics
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
 import torch
 from hydra import compose, initialize_config_module
+from omegaconf import OmegaConf
 
 from benchmarks.suite import app, measure, peers, report, tasks, tune_report
 from pbga_torch.core.config import PBGAConfig
@@ -61,7 +64,8 @@ def tiny_stream() -> tasks.Stream:
     generation per pair."""
     settings = tasks.load_task_settings("wall_switch")
     replay = dataclasses.replace(settings.replay, pairs=30, hidden=(4,), generations_per_pair=1, memory_capacity=10)
-    return tasks.build(dataclasses.replace(settings, replay=replay, switch_at=15, curve_every=5))
+    changed = {"replay": replay, "switch_at": 15, "curve_every": 5, "seconds_per_pair": None}
+    return tasks.build(dataclasses.replace(settings, **changed))
 
 
 # Tasks ------------------------------------------------------------------------------------
@@ -76,15 +80,17 @@ def test_every_task_builds_with_its_declared_shapes_in_the_unit_interval(name):
     assert arch.hidden == (settings.replay.hidden if isinstance(settings, tasks.StreamTask) else settings.hidden)
     if isinstance(task, tasks.Memory):
         sizes = (
-            (settings.n_train, settings.n_test)
+            (settings.n_train, settings.n_valid, settings.n_test)
             if isinstance(settings, tasks.SyntheticTask)
-            else (settings.train_pairs, settings.test_pairs)
+            else (settings.train_pairs, settings.valid_pairs, settings.test_pairs)
         )
-        assert task.train_inputs.shape == (sizes[0], arch.n_inputs)
-        assert task.train_targets.shape == (sizes[0], arch.n_outputs)
-        assert task.test_inputs.shape == (sizes[1], arch.n_inputs)
-        assert task.test_targets.shape == (sizes[1], arch.n_outputs)
-        arrays = [task.train_inputs, task.train_targets, task.test_inputs, task.test_targets]
+        for part, size in zip(("train", "valid", "test"), sizes):
+            assert getattr(task, f"{part}_inputs").shape == (size, arch.n_inputs)
+            assert getattr(task, f"{part}_targets").shape == (size, arch.n_outputs)
+        arrays = [getattr(task, name) for name in tasks.ARRAYS]
+        # three sets of their own: no pair of one is a pair of another
+        rows = torch.cat([task.train_inputs, task.valid_inputs, task.test_inputs])
+        assert len(torch.unique(rows, dim=0)) > 0.99 * len(rows)
     else:
         assert task.inputs.shape == (settings.replay.pairs, arch.n_inputs)
         assert task.targets.shape == (settings.replay.pairs, arch.n_outputs)
@@ -222,6 +228,100 @@ def test_dense_networks_are_the_networks_their_parameters_say():
     assert torch.allclose(networks.forward(parameters, x)[1].T, h)
 
 
+def test_the_multistart_adam_trains_k_networks_per_output_as_if_apart_and_predicts_each_with_its_best():
+    task = tiny_memory(False)
+    memory = measure.training_memory(task)
+    settings = peers.MultiStartSettings(name="multistart_adam", starts=3, learning_rate=0.05)
+    peer = peers.make_peer(settings, task, seed=0, population=20).learner
+    before = peer.parameters.detach().clone()
+    for _ in range(5):
+        peer.learn(memory)
+    assert peer.parameters.shape == (3 * task.arch.n_outputs, peer.networks.n_parameters)
+    # A network (row k n_outputs + j: the k-th of output j), trained alone with its own
+    # Adam from the same start, ends where the batched training left it.
+    row = 1 * task.arch.n_outputs + 1
+    alone = before[row : row + 1].clone().requires_grad_()
+    optimizer = torch.optim.Adam([alone], lr=0.05)
+    for _ in range(5):
+        optimizer.zero_grad()
+        predicted = peer.networks.forward(alone, memory.inputs)[:, 0]
+        (predicted - memory.targets[:, 1]).square().mean().sum().backward()
+        optimizer.step()
+    assert torch.allclose(alone[0], peer.parameters[row].detach(), atol=1e-6)
+    # Each output is predicted by the one of its networks with the least training error.
+    predicted = peer.predict(task.test_inputs)
+    with torch.no_grad():
+        errors = peer.errors(memory.inputs, memory.targets).view(3, task.arch.n_outputs)
+        for j in range(task.arch.n_outputs):
+            best = errors[:, j].argmin() * task.arch.n_outputs + j
+            expected = peer.networks.forward(peer.parameters[best][None], task.test_inputs)[0, 0]
+            assert torch.allclose(predicted[:, j], expected)
+            assert not torch.allclose(errors[:, j].min(), errors[:, j].max())  # a real choice
+
+
+class SlowLearner:
+    """A learner whose every ``learn`` takes ``seconds``, predicting zeros."""
+
+    def __init__(self, seconds: float, n_outputs: int) -> None:
+        self.seconds, self.n_outputs, self.learns = seconds, n_outputs, 0
+
+    def learn(self, memory) -> None:
+        self.learns += 1
+        deadline = time.perf_counter() + self.seconds
+        while time.perf_counter() < deadline:
+            pass
+
+    def predict(self, inputs: torch.Tensor) -> torch.Tensor:
+        return torch.zeros(len(inputs), self.n_outputs)
+
+
+def test_a_stream_budgeted_in_time_gives_every_learner_the_same_learning_time():
+    task = dataclasses.replace(tiny_stream(), seconds_per_pair=0.004, predict_change=False)
+    results = {}
+    for seconds in (0.001, 0.01):  # a plain generation, and one ten times as dear
+        peer = peers.Peer(SlowLearner(seconds, task.arch.n_outputs), anytime=True)
+        results[seconds] = (measure.run_stream(task, peer, lambda point: None)["curve"][-1], peer.learner.learns)
+    for seconds, (last, learns) in results.items():
+        assert last["learns"] == learns
+        assert 30 * 0.004 <= last["seconds"] <= 30 * 0.004 + 2 * seconds  # one call may overrun it
+    assert results[0.001][1] >= 3 * results[0.01][1]  # the dear learner makes fewer calls
+    # Budgeted in generations, each learner calls learn once a pair, whatever it costs.
+    untimed = dataclasses.replace(task, seconds_per_pair=None)
+    peer = peers.Peer(SlowLearner(0.01, task.arch.n_outputs), anytime=True)
+    assert measure.run_stream(untimed, peer, lambda point: None)["curve"][-1]["learns"] == 30
+    timed = peers.make_peer(tiny_settings("pbga"), task, seed=0, population=20)
+    assert timed.learner.generations == 1  # one generation a call, as many calls as the time allows
+
+
+def test_a_memory_run_scores_validation_and_test_apart_and_the_objective_reads_validation():
+    task = tiny_memory(False)
+
+    # A learner that predicts the validation targets exactly and the mean elsewhere.
+    class Oracle:
+        def learn(self, memory) -> None:
+            pass
+
+        def predict(self, inputs: torch.Tensor) -> torch.Tensor:
+            if torch.equal(inputs, task.valid_inputs):
+                return task.valid_targets.clone()
+            return task.test_targets.mean(0).expand(len(inputs), -1)
+
+    result = measure.run_memory(task, peers.Peer(Oracle(), anytime=False), (0.1,), [0.1], lambda point: None)
+    assert result["final"]["validation"]["mean"] == 0.0 and result["final"]["mean"] == pytest.approx(1.0)
+    run = {"task": task.name, "kind": "memory", "final": result["final"]}
+    assert app.objective([run]) == pytest.approx(1e-12)  # the validation error, floored
+
+
+def test_the_validation_inputs_are_drawn_after_the_others_and_leave_them_as_they_were():
+    settings = tasks.load_task_settings("shared_4x4")
+    small, large = (tasks.build(dataclasses.replace(settings, n_valid=n)) for n in (8, 64))
+    for name in ("train_inputs", "train_targets", "test_inputs", "test_targets"):
+        assert torch.equal(getattr(small, name), getattr(large, name))
+    assert torch.equal(small.valid_inputs, large.valid_inputs[:8])
+    with pytest.raises(ConfigError, match=r"train_seed, valid_seed and test_seed must differ"):
+        tasks.task_settings({**OmegaConf.load(tasks.CONF / "task" / "hermes_hand.yaml"), "valid_seed": 1})
+
+
 # The job and the report --------------------------------------------------------------------
 
 
@@ -236,20 +336,21 @@ def job(tmp_path: Path, task: str, learner: str, seed: int, overrides: tuple[str
 
 def test_the_report_builds_a_table_at_each_budget_and_a_figure_per_task(tmp_path, every_file_has_provenance):
     memory_overrides = ("task.n_train=64", "task.n_test=64")
-    stream_overrides = ("task.replay.pairs=20", "task.replay.generations_per_pair=1", "task.switch_at=10")
+    stream_overrides = ("task.replay.pairs=20", "task.seconds_per_pair=0.002", "task.switch_at=10")
     for seed in (0, 1):
         for learner in ("pbga", "fixed_ga", "adam", "least_squares"):
             job(tmp_path, "shared_4x4", learner, seed, memory_overrides)
         for learner in ("pbga", "least_squares", "persistence"):
             job(tmp_path, "wall_switch", learner, seed, stream_overrides)
     result = json.loads((tmp_path / "shared_4x4_pbga_0" / "result.json").read_text())
-    assert result["objective"] == pytest.approx(result["runs"][0]["final"]["mean"])
+    assert result["objective"] == pytest.approx(result["runs"][0]["final"]["validation"]["mean"])
     assert (tmp_path / "shared_4x4_pbga_0" / "tensorboard").is_dir()
     out = tmp_path / "report"
     report.write([tmp_path], out)
     text = (out / "suite.md").read_text()
     assert "## Fixed memories, 0.05 s of learning" in text and "## Fixed memories, 0.1 s of learning" in text
-    assert "## Streams (prequential; generations per pair: 1, equal compute)" in text
+    assert "## Streams (prequential; per pair: 0.002 s of learning, equal compute)" in text
+    assert "Learn calls over the whole stream" in text
     assert "wall_switch, after switch" in text
     table = text.split("## Fixed memories, 0.1 s")[1]
     assert "| task | pbga | fixed_ga | adam | least_squares |" in table
@@ -288,7 +389,7 @@ def test_the_report_tags_a_folder_to_set_the_same_settings_beside_themselves(tmp
 def test_a_job_over_a_list_of_tasks_returns_their_geometric_mean(tmp_path):
     listed = ("tasks=[shared_4x4,same_inputs_2x2]", "tensorboard=false")
     result = job(tmp_path, "shared_4x4", "least_squares", 0, listed)
-    finals = [r["final"]["mean"] for r in result["runs"]]
+    finals = [r["final"]["validation"]["mean"] for r in result["runs"]]
     assert [r["task"] for r in result["runs"]] == ["shared_4x4", "same_inputs_2x2"]
     assert result["objective"] == pytest.approx(math.sqrt(finals[0] * finals[1]))
 
@@ -296,7 +397,7 @@ def test_a_job_over_a_list_of_tasks_returns_their_geometric_mean(tmp_path):
 def test_a_job_over_seeds_averages_each_task_over_them_before_the_geometric_mean(tmp_path):
     listed = ("tasks=[shared_4x4,same_inputs_2x2]", "seeds=[0,3]", "tensorboard=false")
     result = job(tmp_path, "shared_4x4", "pbga", 0, listed)
-    runs = {(r["task"], r["seed"]): r["final"]["mean"] for r in result["runs"]}
+    runs = {(r["task"], r["seed"]): r["final"]["validation"]["mean"] for r in result["runs"]}
     assert sorted(runs) == [("same_inputs_2x2", 0), ("same_inputs_2x2", 3), ("shared_4x4", 0), ("shared_4x4", 3)]
     assert runs[("shared_4x4", 0)] != runs[("shared_4x4", 3)]  # the seeds reached the learner
     means = [(runs[(t, 0)] + runs[(t, 3)]) / 2 for t in ("shared_4x4", "same_inputs_2x2")]
@@ -308,56 +409,68 @@ def test_a_job_over_seeds_averages_each_task_over_them_before_the_geometric_mean
         app.job_settings(compose("suite", ["seeds=[1,1]"]))
 
 
-def fake_result(path: Path, errors: dict[tuple[str, int], float], config: dict | None = None) -> None:
-    """A ``result.json`` of a job with these ``{(task, seed): final mean error}``."""
-    runs = [{"task": t, "seed": s, "final": {"mean": e}} for (t, s), e in errors.items()]
+def fake_trial(path: Path, learning_rate: float, validation: dict[str, float], test: dict[str, float]) -> None:
+    """The ``result.json`` of an Adam sweep's trial with these errors per task on seeds 0 and 1."""
+    runs = [
+        {"task": t, "seed": seed, "final": {"mean": test[t], "validation": {"mean": validation[t]}}}
+        for t in validation
+        for seed in (0, 1)
+    ]
+    suite = {**dataclasses.asdict(app.SuiteConfig()), "budgets": [0.05], "population": 20, "tensorboard": False}
+    result = {
+        "learner": "adam",
+        "learner_settings": {"name": "adam", "learning_rate": learning_rate},
+        "suite": {**suite, "seeds": [0, 1], "tasks": list(validation)},
+        "runs": runs,
+    }
     path.mkdir(parents=True)
-    settings = {"name": "pbga", "config": {"population": 200, **(config or {})}}
-    (path / "result.json").write_text(json.dumps({"runs": runs, "learner_settings": settings}))
+    (path / "result.json").write_text(json.dumps(result))
 
 
-def test_the_tune_report_chooses_without_each_task_and_checks_held_out_seeds(tmp_path, every_file_has_provenance):
-    # trial 0 is best over the three tasks, but only thanks to task c, where trial 1 is
-    # poor: left out, c goes to trial 1; the defaults sit at 1 on every task.
-    tasks_, seeds = ("a", "b", "c"), (0, 1)
-    table = {0: {"a": 0.5, "b": 0.5, "c": 0.01}, 1: {"a": 0.4, "b": 0.4, "c": 2.0}}
-    for trial, errors in table.items():
-        fake_result(
-            tmp_path / "sweep" / f"trial_{trial}", {(t, s): errors[t] for t in tasks_ for s in seeds}, {"x": trial}
-        )
-    fake_result(tmp_path / "defaults" / "train", {(t, s): 1.0 for t in tasks_ for s in seeds})
-    fake_result(tmp_path / "defaults" / "held", {(t, s): 1.0 for t in tasks_ for s in (5, 6)})
-    fake_result(
-        tmp_path / "held",
-        {("a", 5): 0.2, ("a", 6): 0.6, ("b", 5): 0.5, ("b", 6): 0.5, ("c", 5): 0.1, ("c", 6): 0.1},
-        {"x": 0},
-    )
-    out = tmp_path / "report"
-    tune_report.main(
-        [
-            str(tmp_path / "sweep"),
-            "--defaults",
-            str(tmp_path / "defaults"),
-            "--held-out",
-            str(tmp_path / "held"),
-            "--out",
-            str(out),
-        ]
-    )
+def test_the_tune_report_chooses_on_validation_without_each_task_and_reports_its_test(
+    tmp_path, every_file_has_provenance
+):
+    # On validation trial 0 is best over the three tasks only thanks to c, where trial 1 is
+    # poor: left out, c goes to trial 1. On the test pairs the order is the other way
+    # round, so a choice that read them would give c to trial 0.
+    a, b, c = "same_inputs_2x2", "shared_4x4", "disjoint_6x3"
+    sweep = tmp_path / "sweep"
+    fake_trial(sweep / "trial_0", 0.01, {a: 0.5, b: 0.5, c: 0.01}, {a: 0.1, b: 0.1, c: 3.0})
+    fake_trial(sweep / "trial_1", 0.05, {a: 0.4, b: 0.4, c: 2.0}, {a: 0.9, b: 0.9, c: 0.01})
+    out = tmp_path / "tuned"
+    tune_report.main([str(sweep), "--seeds", "5", "6", "--out", str(out)])
     result = json.loads((out / "tune.json").read_text())
-    assert result["best_trial"] == 0 and [t["trial"] for t in result["trials"]] == [0, 1]
-    chosen = {row["task"]: (row["chosen_trial"], row["ratio"]) for row in result["left_out"]}
-    assert chosen == {"a": (0, 0.5), "b": (0, 0.5), "c": (1, 2.0)}
-    assert result["held_out"]["seeds"] == [5, 6]
-    assert {r["task"]: r["ratio"] for r in result["held_out"]["rows"]} == pytest.approx({"a": 0.4, "b": 0.5, "c": 0.1})
-    assert "| c | 1 | 2 | 1 | 2.000 |" in (out / "tune.md").read_text()
-    assert result["provenance"]["machine"] and every_file_has_provenance(out)
-    with pytest.raises(ValueError, match=r"held-out jobs ran the training seeds \[0, 1\]"):
-        tune_report.analyse(
-            tune_report.load([tmp_path / "sweep"]),
-            tune_report.load([tmp_path / "defaults"]),
-            tune_report.load([tmp_path / "sweep" / "trial_0"]),
-        )
+    assert [t["trial"] for t in result["trials"]] == [0, 1] and result["training_seeds"] == [0, 1]
+    assert {row["task"]: row["chosen_trial"] for row in result["left_out"]} == {a: 0, b: 0, c: 1}
+    job = json.loads((out / c / "result.json").read_text())
+    assert job["learner_settings"]["learning_rate"] == 0.05 and job["chosen_by"]["trial"] == 1
+    assert [(r["task"], r["seed"]) for r in job["runs"]] == [(c, 5), (c, 6)]
+    assert job["suite"]["budgets"] == [0.05] and job["suite"]["population"] == 20
+    row = next(r for r in result["left_out"] if r["task"] == c)
+    assert row["test"] == pytest.approx(statistics.median(r["final"]["mean"] for r in job["runs"]))
+    assert "| disjoint_6x3 | 1 |" in (out / "tune.md").read_text()
+    assert len(every_file_has_provenance(out)) == 5  # tune.json, tune.md and the three jobs' result.json
+    report.write([out], tmp_path / "report")
+    assert "| task | adam tuned |" in (tmp_path / "report" / "suite.md").read_text()
+    with pytest.raises(SystemExit):  # held-out seeds must not be training seeds
+        tune_report.main([str(sweep), "--seeds", "1", "7", "--out", str(tmp_path / "refused")])
+    assert not (tmp_path / "refused").exists()
+
+
+def test_every_learner_is_tuned_with_the_same_optuna_budget():
+    searches = {p.stem: OmegaConf.load(p) for p in sorted((tasks.CONF / "hparams_search").glob("*.yaml"))}
+    tuned = {search.defaults[1]["override /learner"] for search in searches.values()}
+    assert tuned == {"pbga", "snes", "cmaes", "adam", "multistart_adam"}
+
+    def budget(search):
+        sweeper = OmegaConf.to_container(search.hydra.sweeper)
+        sweeper.pop("params"), sweeper.pop("study_name")
+        return search.budgets, search.seeds, search.tasks, sweeper
+
+    first = budget(searches["pbga_optuna"])
+    assert all(budget(search) == first for search in searches.values())
+    assert set(searches["snes_optuna"].hydra.sweeper.params) == {"learner.stdev_init", "learner.popsize"}
+    assert set(searches["multistart_adam_optuna"].hydra.sweeper.params) == {"learner.starts", "learner.learning_rate"}
 
 
 @pytest.mark.skipif(not OPTUNA_SWEEPER, reason='needs the Optuna sweeper: pip install -e ".[bench]"')

@@ -3,14 +3,20 @@
 #
 #   python -m benchmarks.suite -m hparams_search=pbga_optuna
 #
-# Each trial is one job: pbga on every task of `tasks` with every seed of `seeds` (the
-# training seeds), one after the other, for `budgets`; it returns the geometric mean over
-# the tasks of the seeds' mean error at the largest budget, which the sweeper minimises.
-# Change the scale on the command line (hydra.sweeper.n_trials=100 'budgets=[20.0]'
-# 'seeds=[0,1,2]'). `python -m benchmarks.suite.tune_report` checks the best trial on
-# held-out seeds and with each task left out of the choice in turn. A task's error can
-# move more between seeds than between good settings (docs/experiments/task_suite.md), so
-# a tune that is to choose defaults needs more training seeds ('seeds=[0,1,2,3]').
+# Each trial is one job: the learner on every task of `tasks` with every seed of `seeds`
+# (the training seeds), one after the other, for `budgets`; it returns the geometric mean
+# over the tasks of the seeds' mean validation error at the largest budget, which the
+# sweeper minimises. Change the scale on the command line (hydra.sweeper.n_trials=100
+# 'budgets=[20.0]' 'seeds=[0,1,2]'), the same for every learner. A task's error can move
+# more between seeds than between good settings (docs/experiments/task_suite.md), so a
+# tune that is to choose defaults needs more training seeds ('seeds=[0,1,2,3]').
+#
+# Every learner's sweep (pbga_optuna, snes_optuna, cmaes_optuna, adam_optuna,
+# multistart_adam_optuna) has the same budget: the same trials, sampler, tasks, training
+# seeds and learning time. Each trial returns the error on the tasks' validation pairs
+# (benchmarks.suite.app.objective), never on their test pairs; `python -m
+# benchmarks.suite.tune_report` chooses with each task left out in turn and reports the
+# chosen settings on the left-out task's test pairs, on held-out seeds.
 defaults:
   - override /task: null
   - override /learner: pbga
@@ -37,7 +43,7 @@ hydra:
       alembic:
         level: WARNING
   sweep:
-    dir: multirun/suite_tune/${now:%Y-%m-%d_%H-%M-%S}
+    dir: multirun/suite_tune/${learner.name}/${now:%Y-%m-%d_%H-%M-%S}
     subdir: trial_${hydra.job.num}
   sweeper:
     direction: minimize

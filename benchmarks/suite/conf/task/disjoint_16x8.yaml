@@ -8,5 +8,6 @@ n_outputs: 8
 inputs_per_output: 2
 hidden: [16, 16]
 n_train: 1024
+n_valid: 512
 n_test: 2048
 data_seed: 5

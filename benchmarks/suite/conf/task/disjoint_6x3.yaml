@@ -8,5 +8,6 @@ n_outputs: 3
 inputs_per_output: 2
 hidden: [8, 8]
 n_train: 512
+n_valid: 512
 n_test: 2048
 data_seed: 1

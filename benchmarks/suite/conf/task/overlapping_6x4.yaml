@@ -9,5 +9,6 @@ inputs_per_output: 3
 stride: 1
 hidden: [8, 8]
 n_train: 512
+n_valid: 512
 n_test: 2048
 data_seed: 2

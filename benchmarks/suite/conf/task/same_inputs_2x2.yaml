@@ -9,5 +9,6 @@ inputs_per_output: 2
 stride: 0
 hidden: [8, 8]
 n_train: 512
+n_valid: 512
 n_test: 2048
 data_seed: 4

@@ -7,5 +7,6 @@ n_inputs: 4
 n_outputs: 4
 hidden: [8, 8]
 n_train: 512
+n_valid: 512
 n_test: 2048
 data_seed: 3

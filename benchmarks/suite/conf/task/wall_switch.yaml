@@ -17,3 +17,5 @@ replay:
 switch_at: 500
 switch_permutation: [3, 2, 1, 0]
 curve_every: 10
+# The learning time per pair of every learner, as wall_stride5.
+seconds_per_pair: 0.05
