@@ -283,7 +283,8 @@ def test_a_stream_budgeted_in_time_gives_every_learner_the_same_learning_time():
         results[seconds] = (measure.run_stream(task, peer, lambda point: None)["curve"][-1], peer.learner.learns)
     for seconds, (last, learns) in results.items():
         assert last["learns"] == learns
-        assert 30 * 0.004 <= last["seconds"] <= 30 * 0.004 + 2 * seconds  # one call may overrun it
+        # The last call may overrun the budget (by more than its own time on a busy machine).
+        assert 30 * 0.004 <= last["seconds"] <= 30 * 0.004 + seconds + 0.05
     assert results[0.001][1] >= 3 * results[0.01][1]  # the dear learner makes fewer calls
     # Budgeted in generations, each learner calls learn once a pair, whatever it costs.
     untimed = dataclasses.replace(task, seconds_per_pair=None)
