@@ -35,6 +35,8 @@ from benchmarks.suite.peers import EVOLUTIONARY, LEARNERS
 
 #: The order of the tables' columns and the figures' legends.
 ORDER = tuple(LEARNERS)
+#: The suffix of the columns of :mod:`benchmarks.suite.tune_report`'s jobs.
+TUNED = " tuned"
 #: A stream's figure averages each window of the curve with the windows before it, this many in all.
 SMOOTHING = 5
 
@@ -77,7 +79,7 @@ def variant_name(learner: str, settings: dict[str, Any], tuned: bool = False) ->
     separate sweeps, sit side by side; ``"<learner> tuned"`` for the jobs of
     :mod:`benchmarks.suite.tune_report`, whose settings differ from task to task."""
     if tuned:
-        return f"{learner} tuned"
+        return learner + TUNED
     given = {k: v for k, v in (settings.get("config") or {}).items() if v is not None and k != "population"}
     return " ".join([learner, *(f"{k}={v}" for k, v in sorted(given.items()))])
 
@@ -135,14 +137,16 @@ def count_table(rows: dict[str, dict[str, float]], spec: str) -> str:
 
 
 def ratio_table(rows: dict[str, dict[str, tuple[float, float]]]) -> str:
-    """Each learner's median mean error over the best evolutionary peer's and over Adam's,
-    ``"r_evolutionary / r_adam"``, with the geometric mean over the rows last."""
+    """Each learner's median mean error over the best evolutionary peer's and over Adam's
+    (each as given or tuned, the lower), ``"r_evolutionary / r_adam"``, with the geometric
+    mean over the rows last."""
     learners = columns(rows)
     lines, logs = [], defaultdict(list)
     for label, row in rows.items():
-        peers = {name: row[name][0] for name in EVOLUTIONARY if name in row}
+        peers = {name: row[name][0] for name in row if name.removesuffix(TUNED) in EVOLUTIONARY}
         best = min(peers, key=peers.get) if peers else None
-        adam = row["adam"][0] if "adam" in row else None
+        adams = [row[name][0] for name in row if name.removesuffix(TUNED) == "adam"]
+        adam = min(adams) if adams else None
         cells = []
         for name in learners:
             if name not in row:

@@ -452,7 +452,8 @@ def test_the_tune_report_chooses_on_validation_without_each_task_and_reports_its
     assert "| disjoint_6x3 | 1 |" in (out / "tune.md").read_text()
     assert len(every_file_has_provenance(out)) == 5  # tune.json, tune.md and the three jobs' result.json
     report.write([out], tmp_path / "report")
-    assert "| task | adam tuned |" in (tmp_path / "report" / "suite.md").read_text()
+    text = (tmp_path / "report" / "suite.md").read_text()
+    assert "| task | adam tuned |" in text and "| nan / 1 |" in text  # tuned Adam is the Adam of the ratios
     with pytest.raises(SystemExit):  # held-out seeds must not be training seeds
         tune_report.main([str(sweep), "--seeds", "1", "7", "--out", str(tmp_path / "refused")])
     assert not (tmp_path / "refused").exists()
