@@ -4,8 +4,9 @@
     engine = pb.PBGA(pb.Architecture(n_inputs=6, hidden=(8, 8), n_outputs=4), pb.PBGAConfig(population=400))
 
 The top level holds what a user of the engine handles: the maximum architecture, the
-settings, the short-term memory, the engine and its step's statistics, and the world
-models it assembles. The rest of the engine is importable from its submodules
+settings, the short-term memory, the engine and its step's statistics, the world
+models it assembles, and the world model learnt online from a stream of perceptions
+(:class:`OnlineWorldModel`). The rest of the engine is importable from its submodules
 (:mod:`pbga_torch.core`). Importing the package loads the engine and torch only. The
 applications are subpackages imported on demand: :mod:`pbga_torch.mdb` (the Multilevel
 Darwinist Brain), :mod:`pbga_torch.envs` (MuJoCo robots), :mod:`pbga_torch.data` (logged
@@ -19,6 +20,7 @@ from pbga_torch.core.config import PBGAConfig
 from pbga_torch.core.engine import PBGA
 from pbga_torch.core.genome import Architecture
 from pbga_torch.core.memory import ShortTermMemory
+from pbga_torch.core.online import OnlineWorldModel
 from pbga_torch.core.scaling import ScaledModel
 from pbga_torch.core.stats import GenerationStats
 from pbga_torch.core.world_model import WorldModel
@@ -32,6 +34,7 @@ __all__ = [
     "PBGA",
     "Architecture",
     "GenerationStats",
+    "OnlineWorldModel",
     "PBGAConfig",
     "ScaledModel",
     "ShortTermMemory",

@@ -18,6 +18,7 @@ TOP_LEVEL = {
     "PBGA",
     "Architecture",
     "GenerationStats",
+    "OnlineWorldModel",
     "PBGAConfig",
     "ScaledModel",
     "ShortTermMemory",

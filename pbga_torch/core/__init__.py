@@ -8,14 +8,17 @@ the short-term memory (:mod:`~pbga_torch.core.memory`), the engine
 (:mod:`~pbga_torch.core.engine`), the statistics of its steps
 (:mod:`~pbga_torch.core.stats`), the world model it assembles
 (:mod:`~pbga_torch.core.world_model`), its ONNX export
-(:mod:`~pbga_torch.core.onnx_graph`) and files written whole
-(:mod:`~pbga_torch.core.atomic_files`)."""
+(:mod:`~pbga_torch.core.onnx_graph`), files written whole
+(:mod:`~pbga_torch.core.atomic_files`), the calibration of predicted changes
+(:mod:`~pbga_torch.core.calibration`) and world models learnt from a stream of
+perceptions (:mod:`~pbga_torch.core.online`)."""
 
 from pbga_torch.core.config import DType, PBGAConfig
 from pbga_torch.core.engine import PBGA, FitnessFunction
 from pbga_torch.core.express import Phenotype
 from pbga_torch.core.genome import Architecture, Population, pattern_name
 from pbga_torch.core.memory import MemoryPolicy, ShortTermMemory
+from pbga_torch.core.online import OnlineWorldModel
 from pbga_torch.core.refinement import Inheritance, Refined
 from pbga_torch.core.scaling import MemoryScaling, ScaledModel, Scaling
 from pbga_torch.core.stats import GenerationStats
@@ -32,6 +35,7 @@ __all__ = [
     "MemoryPolicy",
     "MemoryScaling",
     "ModuleNetwork",
+    "OnlineWorldModel",
     "PBGAConfig",
     "Phenotype",
     "Population",

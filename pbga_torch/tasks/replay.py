@@ -3,8 +3,10 @@ prequentially against the baselines.
 
 The log is streamed pair by pair through a :class:`~pbga_torch.core.memory.ShortTermMemory`
 as the MDB would live it: each new pair is first predicted by every learner's current
-model (the prequential score), then stored, then every learner learns from the memory
-(PBGA: a few generations). The learners are PBGA, the fixed-topology GA without
+model (the prequential score), then stored, then every learner learns from the memory.
+PBGA is the library's :class:`~pbga_torch.core.online.OnlineWorldModel` (its own memory
+of the same pairs, a few generations per pair, its own calibration), built from the
+``task`` and ``pbga`` settings. The learners are PBGA, the fixed-topology GA without
 promoters, an Adam MLP of the same maximum size and compute, least squares on the same
 memory, and persistence (next perception = current one).
 
@@ -36,6 +38,7 @@ from pbga_torch.core.config import PBGAConfig
 from pbga_torch.core.engine import PBGA
 from pbga_torch.core.genome import Architecture
 from pbga_torch.core.memory import MemoryPolicy, ShortTermMemory
+from pbga_torch.core.online import OnlineWorldModel
 from pbga_torch.data.streams import ActionPerceptionStream, StreamConfig, load_stream
 from pbga_torch.tasks.capacity import check_fits, replay_parts
 from pbga_torch.tasks.checkpoints import (
@@ -46,7 +49,9 @@ from pbga_torch.tasks.checkpoints import (
     settings_record,
 )
 from pbga_torch.tasks.replay_prequential import (
+    Learners,
     ReplayState,
+    predicts_raw_change,
     prequential_step,
     replay_state_from_plain,
     replay_state_to_plain,
@@ -212,7 +217,7 @@ def run(
 
 
 def _start(
-    settings: ReplaySettings, learners: dict[str, baselines.Learner], n_pairs: int, n_outputs: int, device: torch.device
+    settings: ReplaySettings, learners: Learners, n_pairs: int, n_outputs: int, device: torch.device
 ) -> ReplayState:
     """The state before the first pair, with a calibration for every learner whose
     predicted change is calibrated (:attr:`ReplayConfig.calibrate_change`)."""
@@ -220,14 +225,14 @@ def _start(
     calibrated = tuple(
         name
         for name, learner in learners.items()
-        if config.calibrate_change and baselines.predicts_change(learner, config.predict_change)
+        if config.calibrate_change and predicts_raw_change(learner, config.predict_change)
     )
     return ReplayState.start(tuple(learners), n_pairs, n_outputs, device, calibrated, config.calibration_decay)
 
 
 def _stream(
     settings: ReplaySettings,
-    learners: dict[str, baselines.Learner],
+    learners: Learners,
     memory: ShortTermMemory,
     inputs: torch.Tensor,
     targets: torch.Tensor,
@@ -267,7 +272,7 @@ def _stream(
 def _finish(
     stream: ActionPerceptionStream,
     settings: ReplaySettings,
-    learners: dict[str, baselines.Learner],
+    learners: Learners,
     state: ReplayState,
     scored: torch.Tensor,
     logger: TensorBoardLogger,
@@ -305,8 +310,9 @@ def replay_pairs(stream: ActionPerceptionStream, config: ReplayConfig) -> tuple[
     return inputs[config.start : end], targets[config.start : end]
 
 
-def make_learners(settings: ReplaySettings, n_inputs: int, n_outputs: int) -> dict[str, baselines.Learner]:
-    """Every learner of :data:`LEARNERS`, built on the same maximum architecture."""
+def make_learners(settings: ReplaySettings, n_inputs: int, n_outputs: int) -> Learners:
+    """Every learner of :data:`LEARNERS`, built on the same maximum architecture; PBGA as
+    an :class:`~pbga_torch.core.online.OnlineWorldModel` of the ``task`` settings."""
     config, pbga, seed, device = settings.replay, settings.pbga, settings.run.seed, settings.run.device
     arch = Architecture(n_inputs=n_inputs, hidden=config.hidden, n_outputs=n_outputs)
     generator = torch.Generator(device).manual_seed(seed)
@@ -319,5 +325,18 @@ def make_learners(settings: ReplaySettings, n_inputs: int, n_outputs: int) -> di
         "fixed_topology_ga": baselines.EvolvedLearner(
             PBGA(arch, fixed, seed=seed, device=device), config.generations_per_pair
         ),
-        "pbga": baselines.EvolvedLearner(PBGA(arch, pbga, seed=seed, device=device), config.generations_per_pair),
+        "pbga": OnlineWorldModel(
+            n_outputs,
+            n_inputs - n_outputs,
+            hidden=config.hidden,
+            config=pbga,
+            generations_per_pair=config.generations_per_pair,
+            memory_capacity=config.memory_capacity,
+            memory_policy=config.memory_policy,
+            predict_change=config.predict_change,
+            calibrate=config.calibrate_change,
+            calibration_decay=config.calibration_decay,
+            seed=seed,
+            device=device,
+        ),
     }

@@ -1,6 +1,8 @@
 """The prequential protocol of the replay task: where the stream stands
 (:class:`ReplayState`), and one pair streamed through every learner
-(:func:`prequential_step`): predicted first, then stored, then learnt from."""
+(:func:`prequential_step`): predicted first, then stored, then learnt from. PBGA is an
+:class:`~pbga_torch.core.online.OnlineWorldModel`, which keeps its own memory and
+calibration; the baselines share the replay's memory and their calibrations are here."""
 
 from __future__ import annotations
 
@@ -14,8 +16,19 @@ import torch
 from pbga_torch import baselines
 from pbga_torch.core.calibration import ChangeCalibration, prequential_prediction
 from pbga_torch.core.memory import ShortTermMemory
+from pbga_torch.core.online import OnlineWorldModel
 from pbga_torch.core.world_model import change_targets
 from pbga_torch.tracking.tensorboard import TensorBoardLogger
+
+#: The replay's learners by name: the baselines, and PBGA as an online world model.
+Learners = dict[str, baselines.Learner | OnlineWorldModel]
+
+
+def predicts_raw_change(learner: baselines.Learner | OnlineWorldModel, predict_change: bool) -> bool:
+    """Whether ``learner``'s predictions are changes that the replay turns back into
+    readings and calibrates (:func:`~pbga_torch.baselines.predicts_change`); an online
+    world model predicts the readings, calibrated by itself."""
+    return not isinstance(learner, OnlineWorldModel) and baselines.predicts_change(learner, predict_change)
 
 
 @dataclass
@@ -82,7 +95,7 @@ def replay_state_from_plain(plain: dict[str, Any]) -> ReplayState:
 
 
 def prequential_step(
-    learners: dict[str, baselines.Learner],
+    learners: Learners,
     memory: ShortTermMemory,
     inputs: torch.Tensor,
     targets: torch.Tensor,
@@ -91,8 +104,8 @@ def prequential_step(
     predict_change: bool = False,
 ) -> None:
     """Stream pair ``t = state.pairs``: predict it with every current model (from pair 1
-    on), store it in ``memory``, let every learner learn, and count it in ``state``; logged
-    at step t.
+    on), store it in ``memory``, let every learner learn (an online world model from the
+    pair itself, into its own memory), and count it in ``state``; logged at step t.
 
     Args:
         inputs: ``[N, n_inputs]``, the sensors first; targets: ``[N, n_outputs]``.
@@ -106,8 +119,9 @@ def prequential_step(
     current = pair_inputs[:, : pair_targets.shape[1]]
     if t > 0:
         for name, learner in learners.items():
-            predicted = learner.predict(pair_inputs)
-            if baselines.predicts_change(learner, predict_change):
+            online = isinstance(learner, OnlineWorldModel)
+            predicted = learner.predict_scaled(pair_inputs) if online else learner.predict(pair_inputs)
+            if predicts_raw_change(learner, predict_change):
                 predicted = prequential_prediction(current, predicted, pair_targets, state.calibrations.get(name))
             state.predictions[name][t - 1] = predicted[0]
             state.running[name] += float((state.predictions[name][t - 1] - pair_targets[0]).square().mean())
@@ -115,7 +129,10 @@ def prequential_step(
     memory.add(pair_inputs, change_targets(current, pair_targets) if predict_change else pair_targets)
     for name, learner in learners.items():
         began = time.perf_counter()
-        learner.learn(memory)
+        if isinstance(learner, OnlineWorldModel):
+            learner.observe_pair(current[0], pair_inputs[0, current.shape[1] :], pair_targets[0])
+        else:
+            learner.learn(memory)
         state.seconds[name] += time.perf_counter() - began
     model = learners["pbga"].model
     logger.scalar("replay/pbga_expressed_hidden_units", sum(sum(m.expressed[:-1]) for m in model.networks), t)

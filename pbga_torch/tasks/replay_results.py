@@ -14,6 +14,7 @@ from matplotlib.figure import Figure
 from pbga_torch import baselines
 from pbga_torch.core.genome import Architecture
 from pbga_torch.data.streams import ActionPerceptionStream
+from pbga_torch.tasks.replay_prequential import Learners
 from pbga_torch.tasks.summary import results_lines
 from pbga_torch.tracking import figures
 
@@ -24,7 +25,7 @@ if TYPE_CHECKING:  # the settings' module runs the replay, which writes these re
 def summarize(
     stream: ActionPerceptionStream,
     settings: ReplaySettings,
-    learners: dict[str, baselines.Learner],
+    learners: Learners,
     predictions: dict[str, torch.Tensor],
     targets: torch.Tensor,
     seconds: dict[str, float],

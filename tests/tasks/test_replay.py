@@ -93,6 +93,22 @@ def test_the_default_mlp_gets_the_pbga_compute():
     assert learners["fixed_topology_ga"].engine.population.promoters.all()
 
 
+def test_the_replays_pbga_is_the_librarys_online_world_model_and_its_defaults_are_the_replays():
+    settings = replay_settings("task.memory_capacity=50", "task.generations_per_pair=2", "task.calibrate_change=false")
+    pbga = replay.make_learners(settings, 6, 4)["pbga"]
+    assert isinstance(pbga, pbga_torch.OnlineWorldModel) and pbga.engine.config == settings.pbga
+    assert (pbga.memory.capacity, pbga.generations_per_pair, pbga.calibration) == (50, 2, None)
+    default = replay.make_learners(replay_settings(), 6, 4)["pbga"]
+    library = pbga_torch.OnlineWorldModel(4, 2)
+    assert default.engine.config == library.engine.config and default.engine.arch == library.engine.arch
+    assert (default.memory.capacity, default.memory.policy, default.generations_per_pair) == (
+        library.memory.capacity,
+        library.memory.policy,
+        library.generations_per_pair,
+    )
+    assert default.calibration.decay == library.calibration.decay
+
+
 def test_replay_pairs_follow_the_stride_and_the_stretch():
     config = replay_settings("task.start=10", "task.pairs=20").replay
     stream = replay.load_stream(config.stream)

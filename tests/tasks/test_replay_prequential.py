@@ -72,3 +72,34 @@ def test_a_calibrated_change_is_trusted_only_once_earlier_pairs_bore_it_out():
     torch.testing.assert_close(predicted[0], state.predictions["persistence"][0])
     torch.testing.assert_close(predicted[1:], targets[2:])
     torch.testing.assert_close(state.calibrations["rising"].gain, torch.tensor([1.0, 0.0]))
+
+
+def test_an_online_world_model_predicts_as_its_engine_on_the_replays_memory_with_a_calibration():
+    # the replay's PBGA is an OnlineWorldModel with its own memory and calibration; it
+    # predicts what the same engine, learning from the replay's memory with its change
+    # calibrated in the state, predicted before
+    # sensor 0 moves by a tenth of the action less 0.05, sensor 1 stays
+    actions = torch.rand(13, 1, generator=torch.Generator().manual_seed(1))
+    sensor = 0.5 + (0.1 * (actions[:, 0] - 0.5)).cumsum(0)
+    readings = torch.stack([sensor, torch.full_like(sensor, 0.4)], 1)
+    inputs, targets = torch.cat([readings[:12], actions[:12]], 1), readings[1:]
+    config = pbga_torch.PBGAConfig.online(population=10)
+    online = pbga_torch.OnlineWorldModel(2, 1, hidden=(4,), config=config, generations_per_pair=2, memory_capacity=8)
+    engine = pbga_torch.PBGA(pbga_torch.Architecture(3, (4,), 2), config)
+    learners = {
+        "persistence": pbga_torch.baselines.Persistence(2),
+        "pbga": online,
+        "evolved": pbga_torch.baselines.EvolvedLearner(engine, generations=2),
+    }
+    memory = pbga_torch.ShortTermMemory(8, 3, 2)
+    state = ReplayState.start(tuple(learners), 12, 2, torch.device("cpu"), ("evolved",), decay=0.99)
+    for _ in range(12):
+        prequential_step(learners, memory, inputs, targets, state, NullLogger(), True)
+    assert "pbga" not in state.calibrations
+    torch.testing.assert_close(state.predictions["pbga"], state.predictions["evolved"], rtol=0, atol=0)
+    for sums in ("predicted_by_came", "predicted_squared"):
+        torch.testing.assert_close(
+            getattr(online.calibration, sums), getattr(state.calibrations["evolved"], sums), rtol=0, atol=0
+        )
+    # some change earned a gain: the predictions are not persistence's
+    assert not torch.equal(state.predictions["pbga"], state.predictions["persistence"])
