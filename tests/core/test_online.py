@@ -4,6 +4,8 @@ in a short-term memory, a few generations a pair, calibrated changes), in the us
 from __future__ import annotations
 
 import io
+import re
+from pathlib import Path
 
 import pytest
 import torch
@@ -14,6 +16,7 @@ from pbga_torch.core.online import ONLINE_ENGINE, OnlineWorldModel
 from pbga_torch.core.world_model import change_targets
 
 SMALL = pb.PBGAConfig.online(population=12, mutation_scale=0.1)
+GUIDE = Path(__file__).resolve().parents[2] / "docs" / "guide" / "online.md"
 
 
 def stream(steps: int = 12, seed: int = 0) -> tuple[torch.Tensor, torch.Tensor]:
@@ -176,3 +179,17 @@ def test_at_its_defaults_it_beats_persistence_on_a_stream_whose_change_the_actio
         errors["online"] += float((predicted - perceptions[t + 1]).square().mean())
         errors["persistence"] += float((perceptions[t] - perceptions[t + 1]).square().mean())
     assert errors["online"] < 0.5 * errors["persistence"]
+
+
+def test_the_guides_example_runs_on_a_stretch_of_the_shipped_log(tmp_path, monkeypatch):
+    from pbga_torch.data.streams import StreamConfig, load_stream
+
+    example = re.search(r"## A stream in a few lines.*?```python\n(.*?)```", GUIDE.read_text(), re.S).group(1)
+    stream = load_stream(StreamConfig(path="wall-following/sensor_readings_4.data"))
+    metres = 5.0 * stream.perceptions[:6]
+    speeds = stream.actions[:6] * torch.tensor([1.0, 2.0]) - torch.tensor([0.5, 1.0])
+    monkeypatch.chdir(tmp_path)
+    namespace = {"robot": list(zip(metres, speeds))}
+    exec(compile(example, str(GUIDE), "exec"), namespace)
+    assert namespace["model"].engine.generation == 15 and namespace["predicted"].shape == (4,)
+    assert (tmp_path / "online.pt").stat().st_size > 0
