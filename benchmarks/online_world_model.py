@@ -14,7 +14,8 @@ promoter on and never changed (:func:`~pbga_torch.baselines.fixed_topology_confi
 at ``PBGAConfig()`` on a :class:`~pbga_torch.ShortTermMemory` of 200 next perceptions, one
 generation a pair, predicting with its world model (slow: gradient refinement, 400
 individuals). Errors are MSE of the readings scaled to [0, 1], and their ratio to
-persistence's on the same pairs.
+persistence's on the same pairs; by quarter of the run also the error of the uncalibrated
+change and the mean calibration gain.
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ import pbga_torch as pb
 from benchmarks.report import markdown_table, mean_ci, parse_args, publish, results_parser
 from pbga_torch.baselines import fixed_topology_config
 from pbga_torch.core.online import ONLINE_ENGINE
+from pbga_torch.core.world_model import changed
 from pbga_torch.data.streams import StreamConfig, load_stream
 
 SONARS_24 = {"path": "wall-following/sensor_readings_24.data", "header": True, "sensor_range": (0.0, 5.1)}
@@ -64,18 +66,40 @@ def streamed(layout: str, learner: str, seed: int, start: int, pairs: int) -> di
                     predicted[t - 1] = engine.world_model()(inputs)[0]
             memory.add(inputs, perceptions[t + 1 : t + 2])
             engine.step(memory)
+        raw, gains = predicted, torch.ones(pairs - 1, n_p)
     else:
         config = ONLINE_ENGINE if learner == "online" else fixed_topology_config(ONLINE_ENGINE)
         model = pb.OnlineWorldModel(n_p, 2, config=config, seed=seed)
+        raw, gains = torch.empty(pairs - 1, n_p), torch.empty(pairs - 1, n_p)
         for t in range(pairs):
             model.observe(perceptions[t], actions[t])
             if t > 0:
                 predicted[t - 1] = model.predict(perceptions[t], actions[t])
+                inputs = torch.cat([perceptions[t], actions[t]])[None]
+                with torch.no_grad():
+                    raw[t - 1] = changed(perceptions[t][None], model.model(inputs))[0]
+                gains[t - 1] = model.calibration.gain
     seconds = time.perf_counter() - began
     came, current = perceptions[2 : pairs + 1], perceptions[1:pairs]
     error = float((predicted - came).square().mean())
     persistence = float((current - came).square().mean())
-    return {"error": error, "persistence": persistence, "ratio": error / persistence, "seconds": seconds}
+    return {
+        "error": error,
+        "persistence": persistence,
+        "ratio": error / persistence,
+        "seconds": seconds,
+        "quarters": {
+            "error": quarters((predicted - came).square().mean(1)),
+            "uncalibrated": quarters((raw - came).square().mean(1)),
+            "persistence": quarters((current - came).square().mean(1)),
+            "gain": quarters(gains.mean(1)),
+        },
+    }
+
+
+def quarters(values: torch.Tensor) -> list[float]:
+    """The means of ``values [N]`` over the four quarters of the run."""
+    return [float(part.mean()) for part in values.tensor_split(4)]
 
 
 def study(layouts: list[str], learners: list[str], seeds: int, start: int, pairs: int) -> dict[str, Any]:
@@ -102,17 +126,24 @@ def report(results: dict[str, Any]) -> tuple[str, dict]:
                     learner,
                     len(mine),
                     f"{mine[0]['persistence']:.5f}",
-                    f"{error[0]:.5f} ± {error[1]:.1g}",
-                    f"{ratio[0]:.3f} ± {ratio[1]:.1g}",
+                    f"{error[0]:.5f}" + (f" ± {error[1]:.1g}" if len(mine) > 1 else ""),
+                    f"{ratio[0]:.3f}" + (f" ± {ratio[1]:.1g}" if len(mine) > 1 else ""),
                     ", ".join(f"{r['ratio']:.3f}" for r in mine),
                     f"{sum(r['seconds'] for r in mine) / len(mine):.0f}",
                 ]
             )
+    quarter_rows = [
+        [r["layout"], r["learner"], r["seed"], kind, *(f"{v:.5f}" for v in r["quarters"][kind])]
+        for r in runs
+        for kind in ("persistence", "error", "uncalibrated", "gain")
+    ]
     settings = results["settings"]
     header = ["layout", "learner", "seeds", "persistence", "MSE", "/ persistence", "per seed", "seconds"]
     text = (
         f"Prequential one-step MSE at stride 1, {settings['pairs'] - 1} scored pairs from row {settings['start']}\n\n"
         + markdown_table(header, rows)
+        + "\n\nBy quarter of the run (MSE; gain: the mean calibration gain)\n\n"
+        + markdown_table(["layout", "learner", "seed", "what", "q1", "q2", "q3", "q4"], quarter_rows)
     )
     return text, {}
 
