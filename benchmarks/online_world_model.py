@@ -4,6 +4,7 @@ rate), scored prequentially against persistence.
 
     python -m benchmarks.online_world_model                        # every layout, seed 0
     python -m benchmarks.online_world_model --layouts 4 --seeds 3 --learners online fixed_topology
+    python -m benchmarks.online_world_model --layouts 4 --population 50 --generations 6
 
 Each row t is first observed (``observe(perception, action)``, which learns the pair that
 ends in it), then the next perception is predicted from it (``predict``) and scored against
@@ -20,6 +21,7 @@ change and the mean calibration gain.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from typing import Any
 
@@ -46,8 +48,11 @@ LAYOUTS: dict[str, dict[str, Any]] = {
 LEARNERS = ("online", "fixed_topology", "library_defaults")
 
 
-def streamed(layout: str, learner: str, seed: int, start: int, pairs: int) -> dict[str, Any]:
-    """One learner's prequential errors on ``pairs`` pairs of ``layout`` from row ``start``."""
+def streamed(
+    layout: str, learner: str, seed: int, start: int, pairs: int, population: int, generations: int
+) -> dict[str, Any]:
+    """One learner's prequential errors on ``pairs`` pairs of ``layout`` from row ``start``;
+    the online learners with ``population`` individuals and ``generations`` a pair."""
     stream = load_stream(StreamConfig(**LAYOUTS[layout]))
     rows = slice(start, start + pairs + 1)
     perceptions, actions, lines = stream.perceptions[rows], stream.actions[rows], stream.lines[rows]
@@ -68,8 +73,9 @@ def streamed(layout: str, learner: str, seed: int, start: int, pairs: int) -> di
             engine.step(memory)
         raw, gains = predicted, torch.ones(pairs - 1, n_p)
     else:
-        config = ONLINE_ENGINE if learner == "online" else fixed_topology_config(ONLINE_ENGINE)
-        model = pb.OnlineWorldModel(n_p, 2, config=config, seed=seed)
+        engine = dataclasses.replace(ONLINE_ENGINE, population=population)
+        config = engine if learner == "online" else fixed_topology_config(engine)
+        model = pb.OnlineWorldModel(n_p, 2, config=config, generations_per_pair=generations, seed=seed)
         raw, gains = torch.empty(pairs - 1, n_p), torch.empty(pairs - 1, n_p)
         for t in range(pairs):
             model.observe(perceptions[t], actions[t])
@@ -102,16 +108,19 @@ def quarters(values: torch.Tensor) -> list[float]:
     return [float(part.mean()) for part in values.tensor_split(4)]
 
 
-def study(layouts: list[str], learners: list[str], seeds: int, start: int, pairs: int) -> dict[str, Any]:
+def study(
+    layouts: list[str], learners: list[str], seeds: int, start: int, pairs: int, population: int, generations: int
+) -> dict[str, Any]:
     runs = []
     for layout in layouts:
         for learner in learners:
             for seed in range(seeds):
-                errors = streamed(layout, learner, seed, start, pairs)
+                errors = streamed(layout, learner, seed, start, pairs, population, generations)
                 run = {"layout": layout, "learner": learner, "seed": seed, **errors}
                 print(run, flush=True)
                 runs.append(run)
-    return {"settings": {"start": start, "pairs": pairs, "seeds": seeds}, "runs": runs}
+    settings = {"start": start, "pairs": pairs, "seeds": seeds, "population": population, "generations": generations}
+    return {"settings": settings, "runs": runs}
 
 
 def report(results: dict[str, Any]) -> tuple[str, dict]:
@@ -140,7 +149,8 @@ def report(results: dict[str, Any]) -> tuple[str, dict]:
     settings = results["settings"]
     header = ["layout", "learner", "seeds", "persistence", "MSE", "/ persistence", "per seed", "seconds"]
     text = (
-        f"Prequential one-step MSE at stride 1, {settings['pairs'] - 1} scored pairs from row {settings['start']}\n\n"
+        f"Prequential one-step MSE at stride 1, {settings['pairs'] - 1} scored pairs from row {settings['start']}; "
+        f"online learners: population {settings['population']}, {settings['generations']} generations a pair\n\n"
         + markdown_table(header, rows)
         + "\n\nBy quarter of the run (MSE; gain: the mean calibration gain)\n\n"
         + markdown_table(["layout", "learner", "seed", "what", "q1", "q2", "q3", "q4"], quarter_rows)
@@ -155,8 +165,10 @@ def main(argv: list[str] | None = None) -> list:
     parser.add_argument("--seeds", type=int, default=1)
     parser.add_argument("--start", type=int, default=0)
     parser.add_argument("--pairs", type=int, default=1090)
-    args = parse_args(parser, argv, {"seeds": 1, "start": 0, "pairs": 3})
-    results = study(args.layouts, args.learners, args.seeds, args.start, args.pairs)
+    parser.add_argument("--population", type=int, default=ONLINE_ENGINE.population, help="of the online learners")
+    parser.add_argument("--generations", type=int, default=3, help="a pair, of the online learners")
+    args = parse_args(parser, argv, {"seeds": 1, "start": 0, "pairs": 3, "population": 5, "generations": 1})
+    results = study(args.layouts, args.learners, args.seeds, args.start, args.pairs, args.population, args.generations)
     return publish(args.out, "online_world_model", results, report)
 
 
