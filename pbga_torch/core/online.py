@@ -193,7 +193,8 @@ class OnlineWorldModel:
         """Restore a state from :meth:`state_dict` of a model built with the same settings.
 
         Raises:
-            ValueError: when the state's calibration does not match this model's settings.
+            ValueError: when the state's calibration or memory does not match this model's
+                settings (nothing is changed then).
         """
         if (state["calibration"] is None) != (self.calibration is None):
             raise ValueError(
@@ -201,9 +202,13 @@ class OnlineWorldModel:
                 f"a calibration, this model is built {'without' if self.calibration is None else 'with'} one"
             )
         calibration = None if state["calibration"] is None else ChangeCalibration(**state["calibration"])
+        mine = self.memory
+        memory = ShortTermMemory(
+            mine.capacity, mine.n_inputs, mine.n_outputs, mine.policy, mine.inputs.device, mine.inputs.dtype
+        )
+        memory.load_state_dict(state["memory"])
         self.engine.load_state_dict(state["engine"])
-        self.memory.load_state_dict(state["memory"])
-        self.engine.memory = self.memory
+        self.memory = self.engine.memory = memory
         if calibration is not None:
             self.calibration = ChangeCalibration(
                 calibration.decay,

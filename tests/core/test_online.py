@@ -122,7 +122,7 @@ def test_a_state_saved_as_plain_data_and_loaded_goes_on_as_the_uninterrupted_mod
     assert resumed.engine.memory is resumed.memory
 
 
-def test_a_state_of_other_calibration_settings_is_refused_before_anything_changes():
+def test_a_state_of_other_calibration_or_memory_settings_is_refused_before_anything_changes():
     perceptions, actions = stream(3)
     calibrated = OnlineWorldModel(2, 1, hidden=(3,), config=SMALL)
     uncalibrated = OnlineWorldModel(2, 1, hidden=(3,), config=SMALL, calibrate=False)
@@ -131,6 +131,10 @@ def test_a_state_of_other_calibration_settings_is_refused_before_anything_change
     with pytest.raises(ValueError, match="saved with a calibration"):
         uncalibrated.load_state_dict(calibrated.state_dict())
     assert uncalibrated.engine.errors is None and len(uncalibrated.memory) == 0
+    smaller = OnlineWorldModel(2, 1, hidden=(3,), config=SMALL, memory_capacity=50)
+    with pytest.raises(ValueError, match="saved memory has capacity=200, this one 50"):
+        smaller.load_state_dict(calibrated.state_dict())
+    assert smaller.engine.errors is None and len(smaller.memory) == 0
 
 
 def test_the_defaults_are_the_apps_online_settings():
