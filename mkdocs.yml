@@ -105,6 +105,7 @@ nav:
       - The world-model task suite: experiments/task_suite.md
       - "The suite, tuned on validation": experiments/honest_suite.md
       - Replay of a real log: experiments/replay.md
+      - Online world models: experiments/online_world_model.md
       - Dynamic fitness: experiments/dynamic_fitness.md
       - Per-output selection: experiments/selection.md
       - A world that changes: experiments/world_change.md
