@@ -10,7 +10,7 @@ from typing import Any
 import torch
 
 from pbga_torch.core.checks import POSITIVE, PROBABILITY, Flag, Integer, OneOf, Real, check_settings, setting
-from pbga_torch.core.refinement import Inheritance, Refined
+from pbga_torch.core.refinement import Inheritance, Refined, RefinedDraw
 from pbga_torch.core.scaling import Scaling
 
 
@@ -109,6 +109,22 @@ class PBGAConfig:
         eval_budget_bytes: activations of one evaluation chunk stay under this (>= 1);
             the population is evaluated in chunks when it would not fit.
         dtype: :class:`DType` (``"float32"`` or ``"float64"``) of the genes and the evaluation.
+        refined_draw: :class:`~pbga_torch.core.refinement.RefinedDraw`, how ``refined="elites"``
+            counts an individual that expresses m outputs: ``"per_output"`` (it is among the
+            ``refined_per_output`` best of each of its m outputs, m chances) or
+            ``"participation"`` (among the best of one of them, drawn with the selection's
+            weight 1/m: one chance, as in the selection; each output then refines
+            ``refined_per_output`` in expectation, in proportion to its competitors).
+        screening_steps: Baldwinian screening: Adam steps (>= 0; 0 turns it off) that every
+            offspring takes on the short-term memory, from a fresh Adam state, after it is
+            evaluated and before the ``refined`` individuals are chosen and refined, so that
+            a new unit is judged after a little learning instead of at its random start.
+            Batched over the offspring as the refinement is; the refined then go on from the
+            screened genes. It needs a memory, as refinement does.
+        screening_inheritance: :class:`Inheritance` of the screened genes of offspring that
+            are not refined afterwards: ``"baldwinian"`` (only their error after screening
+            counts, for the selection and the world model; the genes stay) or
+            ``"lamarckian"`` (written back). Refined individuals follow ``inheritance``.
     """
 
     population: int = setting(400, Integer(low=2))
@@ -131,6 +147,9 @@ class PBGAConfig:
     scaling: Scaling = setting(Scaling.none, OneOf(Scaling))
     eval_budget_bytes: int = setting(256 * 2**20, Integer(low=1))
     dtype: DType = setting(DType.float32, OneOf(DType))
+    refined_draw: RefinedDraw = setting(RefinedDraw.per_output, OneOf(RefinedDraw))
+    screening_steps: int = setting(0, Integer(low=0))
+    screening_inheritance: Inheritance = setting(Inheritance.baldwinian, OneOf(Inheritance))
 
     def __post_init__(self) -> None:
         check_settings(self)

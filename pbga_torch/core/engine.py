@@ -14,7 +14,7 @@ from pbga_torch.core.config import PBGAConfig
 from pbga_torch.core.express import Phenotype, mask_unexpressed, memory_errors
 from pbga_torch.core.genome import Architecture, Population
 from pbga_torch.core.memory import ShortTermMemory
-from pbga_torch.core.refinement import AdamState, Inheritance, Refined, refine
+from pbga_torch.core.refinement import AdamState, Inheritance, Refined, refine, refined_rows, screened_rows
 from pbga_torch.core.scaling import MemoryScaling, ScaledModel, Scaling
 from pbga_torch.core.stats import GenerationStats, generation_stats
 from pbga_torch.core.variation import reproduce
@@ -101,16 +101,25 @@ class PBGA:
             population, kept = self._breed() if self.errors is not None else (self.population, None)
             errors = self.evaluate(fitness, population)
             learned = population
-            if self.config.refinement_steps and isinstance(fitness, ShortTermMemory):
-                if self.config.inheritance == Inheritance.lamarckian:
+            config = self.config
+            if (config.refinement_steps or config.screening_steps) and isinstance(fitness, ShortTermMemory):
+                if config.inheritance == Inheritance.lamarckian:
                     adam = (
                         AdamState.fresh(population.genes)
                         if self.adam is None or kept is None
                         else self.adam.carried(kept, len(population))
                     )
-                learned, errors, adam = self.refine(fitness, population, errors, adam)
-                if self.config.inheritance == Inheritance.lamarckian:
-                    population = learned
+                if config.screening_steps:
+                    learned, errors, adam = self.screen(fitness, population, errors, kept, adam)
+                    if config.screening_inheritance == Inheritance.lamarckian:
+                        population = learned
+                if config.refinement_steps:
+                    screened = learned
+                    learned, errors, adam = self.refine(fitness, screened, errors, adam)
+                    if config.inheritance == Inheritance.lamarckian and population is screened:
+                        population = learned
+                    elif config.inheritance == Inheritance.lamarckian:
+                        population, adam = _written_back(population, screened, learned, adam)
         except Exception:
             # A failed step (bad fitness, bad memory) leaves the engine as it was.
             self.generator.set_state(generator_state)
@@ -238,10 +247,13 @@ class PBGA:
             (None when ``adam`` is None).
         """
         if self.config.refined == Refined.elites:
-            finite = errors[:, torch.isfinite(errors).any(0)]  # [P, outputs anyone expresses]
-            # a stable sort: of tied individuals (an elite and its unchanged copy) the first
-            best = finite.sort(dim=0, stable=True).indices[: self.config.refined_per_output]
-            rows = torch.unique(best[torch.isfinite(finite.gather(0, best))])
+            rows = refined_rows(
+                errors,
+                population.output_patterns(),
+                self.config.refined_per_output,
+                self.config.refined_draw,
+                self.generator,
+            )
         else:
             rows = torch.arange(len(population), device=self.device)
         genes = population.genes
@@ -256,6 +268,35 @@ class PBGA:
         genes, errors = genes.clone(), errors.clone()
         genes[rows], errors[rows] = refined_genes, refined_errors
         return population.with_genes(genes), errors, None if adam is None else adam.with_rows(rows, ended)
+
+    def screen(
+        self,
+        memory: ShortTermMemory,
+        population: Population,
+        errors: torch.Tensor,
+        kept: torch.Tensor | None,
+        adam: AdamState | None = None,
+    ) -> tuple[Population, torch.Tensor, AdamState | None]:
+        """Screening: ``PBGAConfig.screening_steps`` Adam steps, from a fresh state, on
+        every offspring of ``population`` (the rows after the ``kept [E]`` elites' copies;
+        every row when ``kept`` is None), on ``memory``.
+
+        Returns:
+            the population with the screened genes in place, its errors ``[P, n_outputs]``,
+            and ``adam`` with the offspring's states where their screening ended (None when
+            ``adam`` is None), from which a refinement goes on.
+        """
+        rows = screened_rows(len(population), kept, self.device)
+        genes, screened_errors, ended = refine(
+            population[rows],
+            *self.memory_pairs(memory),
+            self.config.screening_steps,
+            self.config.refinement_rate,
+            self.config.eval_budget_bytes,
+        )
+        all_genes, errors = population.genes.clone(), errors.clone()
+        all_genes[rows], errors[rows] = genes, screened_errors
+        return population.with_genes(all_genes), errors, None if adam is None else adam.with_rows(rows, ended)
 
     def _check_memory(self, memory: ShortTermMemory) -> None:
         if (memory.n_inputs, memory.n_outputs) != (self.arch.n_inputs, self.arch.n_outputs):
@@ -424,6 +465,18 @@ class PBGA:
         if "stamps" in memory:
             _tensor(memory, "stamps", (capacity,), dtype=torch.long, where="memory.")
             _count(memory, "added", 0, "memory.")
+
+
+def _written_back(
+    population: Population, screened: Population, learned: Population, adam: AdamState
+) -> tuple[Population, AdamState]:
+    """Lamarckian refinement after Baldwinian screening: ``population`` with the genes of
+    ``learned`` in the rows that refinement moved from ``screened``, and ``adam`` with a
+    fresh state in the rows that screening alone moved (their genes stay as they were)."""
+    refined = (learned.genes != screened.genes).any(1)
+    screened_only = (screened.genes != population.genes).any(1) & ~refined
+    genes = torch.where(refined[:, None], learned.genes, population.genes)
+    return population.with_genes(genes), adam.with_rows(screened_only, AdamState.fresh(genes[screened_only]))
 
 
 def _entry(

@@ -16,6 +16,15 @@ survives as an elite, with Lamarckian inheritance: an elite's descent then goes 
 it stopped, as one long Adam run would, instead of restarting from a fresh state every
 generation (whose first steps, of the full step size, overshoot near a minimum).
 Offspring start fresh.
+
+Which individuals are refined (:func:`refined_rows`): the best ``refined_per_output``
+expressers of each output, chosen either in every process of an output an individual
+expresses (``RefinedDraw.per_output``: m chances for an individual expressing m outputs)
+or in one of them, drawn with the selection's participation weight 1/m
+(``RefinedDraw.participation``: one chance each, whatever its size). Screening
+(:func:`screened_rows`, ``PBGAConfig.screening_steps``) gives every offspring a few steps
+of its own before selection, so that a new unit is judged after learning. See
+docs/experiments/screening.md.
 """
 
 from __future__ import annotations
@@ -28,6 +37,7 @@ import torch
 
 from pbga_torch.core.express import Phenotype, evaluation_chunk, mask_unexpressed
 from pbga_torch.core.genome import Population
+from pbga_torch.core.selection import participation_weights
 
 
 class Refined(enum.StrEnum):
@@ -42,6 +52,13 @@ class Inheritance(enum.StrEnum):
 
     lamarckian = "lamarckian"  #: written back into the genes, so offspring inherit them
     baldwinian = "baldwinian"  #: they give the fitness (and the world model) only; the genes stay
+
+
+class RefinedDraw(enum.StrEnum):
+    """How ``Refined.elites`` counts an individual that expresses several outputs."""
+
+    per_output = "per_output"  #: among the best of each output it expresses: m chances for m outputs
+    participation = "participation"  #: among the best of one of them, drawn with weight 1/m: one chance
 
 
 #: Adam's moment decays and denominator floor (``torch.optim.Adam``'s defaults).
@@ -89,6 +106,68 @@ class AdamState:
     @classmethod
     def from_state_dict(cls, state: dict[str, Any], device: torch.device, dtype: torch.dtype) -> AdamState:
         return cls(*(state[name].to(device, dtype) for name in ("first", "second", "steps")))
+
+
+def refined_rows(
+    errors: torch.Tensor,
+    output_patterns: torch.Tensor,
+    per_output: int,
+    draw: RefinedDraw,
+    generator: torch.Generator,
+) -> torch.Tensor:
+    """The individuals that ``Refined.elites`` refines: the best expressers of each output.
+
+    With ``RefinedDraw.per_output``, the union over outputs of each output's
+    ``per_output`` lowest errors (of tied individuals, the lower index): an individual
+    expressing m outputs competes in m rankings. With ``RefinedDraw.participation``, every
+    individual competes in one ranking only, that of one of its outputs drawn with the
+    selection's participation weights (:func:`pbga_torch.core.selection.participation_weights`:
+    1/m each; an individual expressing none takes part in none, having nothing to refine),
+    and output k refines the best of its ``A_k`` competitors, ``per_output * n * A_k / A``
+    of them (``n`` the outputs someone expresses, ``A`` all competitors) rounded by
+    systematic sampling: about ``per_output * n`` in all, each competitor with the same
+    chance whatever its output pattern when the errors do not depend on it.
+
+    Args:
+        errors: ``[P, n_outputs]``, +inf where an output is not expressed.
+        output_patterns: ``[P, n_outputs]`` bool.
+        per_output: the refined of each output (>= 1), in expectation with ``participation``.
+        draw: :class:`RefinedDraw`.
+        generator: draws the competitors' outputs and the rounding (``participation`` only).
+
+    Returns:
+        ``[R]`` long, distinct individuals, increasing.
+    """
+    present = torch.isfinite(errors).any(0)
+    if draw == RefinedDraw.per_output:
+        finite = errors[:, present]  # [P, outputs anyone expresses]
+        # a stable sort: of tied individuals (an elite and its unchanged copy) the first
+        best = finite.sort(dim=0, stable=True).indices[:per_output]
+        return torch.unique(best[torch.isfinite(finite.gather(0, best))])
+    expressing = output_patterns.any(1)
+    weights = participation_weights(output_patterns).to(errors.device)[expressing]  # [A, n_outputs]
+    individuals = expressing.nonzero().squeeze(1)
+    if len(individuals) == 0:
+        return individuals
+    choice = torch.multinomial(weights, 1, generator=generator).squeeze(1)  # [A]
+    counts = torch.bincount(choice, minlength=errors.shape[1])  # A_k
+    quota = counts.to(torch.float64) * (per_output * int(present.sum()) / len(individuals))
+    offset = 1.0 - torch.rand(1, generator=generator, device=errors.device, dtype=torch.float64)
+    points = torch.ceil(quota.cumsum(0) - offset).clamp(min=0).long()
+    slots = torch.diff(points, prepend=points.new_zeros(1)).minimum(counts)  # [n_outputs]
+    # each competitor's error on its output; the others +inf, so that they rank last
+    competitors = torch.arange(len(individuals), device=errors.device)
+    own = errors.new_full((len(individuals), errors.shape[1]), torch.inf)  # [A, n_outputs]
+    own[competitors, choice] = errors[individuals, choice]
+    ranks = own.sort(dim=0, stable=True).indices
+    taken = competitors[:, None] < slots[None, :]
+    return torch.unique(individuals[ranks[taken]])
+
+
+def screened_rows(population_size: int, kept: torch.Tensor | None, device: torch.device) -> torch.Tensor:
+    """The rows that screening gives its steps: every offspring, the rows after the
+    ``kept [E]`` elites' copies (every row in the first generation, ``kept`` None)."""
+    return torch.arange(0 if kept is None else len(kept), population_size, device=device)
 
 
 def refine(
