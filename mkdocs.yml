@@ -103,6 +103,7 @@ nav:
       - experiments/index.md
       - Neutrality: experiments/neutrality.md
       - The world-model task suite: experiments/task_suite.md
+      - Screening and the refined set: experiments/screening.md
       - Replay of a real log: experiments/replay.md
       - Dynamic fitness: experiments/dynamic_fitness.md
       - Per-output selection: experiments/selection.md

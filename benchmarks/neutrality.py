@@ -2,7 +2,8 @@
 
     python -m benchmarks.neutrality                    # 24 seeds -> benchmarks/results/neutrality/
     python -m benchmarks.neutrality --seeds 8 --generations 300 --out benchmarks/results/neutrality_short
-    python -m benchmarks.neutrality --fitness learning --refined-draw participation --screening-steps 5
+    python -m benchmarks.neutrality --fitness learning --refined-draw participation --screening-steps 5 \\
+        --populations 100 --seeds 16 --generations 200 --burn-in 50
 
 Under the flat fitness (``--fitness flat``, the default) every individual is equally good
 (the fitness returns zeros), so a neutral PBGA keeps each promoter on with probability 0.5
@@ -244,10 +245,17 @@ def previous_elitism() -> Iterator[None]:
 
 
 def study(
-    seeds: int, generations: int, burn_in: int, variant: str, jobs: int, fitness: str, changes: dict[str, Any]
+    seeds: int,
+    generations: int,
+    burn_in: int,
+    variant: str,
+    jobs: int,
+    fitness: str,
+    changes: dict[str, Any],
+    populations: list[int],
 ) -> dict[str, Any]:
     rows = []
-    for population, elitism in SETTINGS:
+    for population, elitism in (setting for setting in SETTINGS if setting[0] in populations):
         runs = drift_runs(population, elitism, seeds, generations, burn_in, variant, jobs, fitness, changes)
         mean, error = mean_and_error(runs)
         rows.append({"population": population, "elitism": elitism, "mean": mean.__dict__, "error": error.__dict__})
@@ -310,6 +318,7 @@ def main(argv: list[str] | None = None) -> list[Path]:
     parser.add_argument("--fitness", choices=FITNESSES, default="flat")
     parser.add_argument("--refined-draw", choices=[str(d) for d in RefinedDraw], default=None)
     parser.add_argument("--screening-steps", type=int, default=None)
+    parser.add_argument("--populations", type=int, nargs="+", choices=[100, 400], default=[100, 400])
     args = parse_args(parser, argv, {"seeds": 2, "generations": 2, "jobs": 1})
     if not 0 <= args.burn_in < args.generations:
         parser.error(f"--burn-in must be in [0, --generations), got {args.burn_in}")
@@ -318,7 +327,9 @@ def main(argv: list[str] | None = None) -> list[Path]:
         for name, value in (("refined_draw", args.refined_draw), ("screening_steps", args.screening_steps))
         if value is not None
     }
-    results = study(args.seeds, args.generations, args.burn_in, args.variant, args.jobs, args.fitness, changes)
+    results = study(
+        args.seeds, args.generations, args.burn_in, args.variant, args.jobs, args.fitness, changes, args.populations
+    )
     return publish(args.out, "neutrality", results, report)
 
 

@@ -36,9 +36,11 @@ class PBGA:
 
     Each :meth:`step` breeds the next generation from the errors of the previous step
     (nothing the first time), then evaluates the whole population, elites included, on
-    the fitness as it is now, and refines it by gradient when the config asks
-    (``refinement_steps``); afterwards :attr:`population` and :attr:`errors` belong
-    together (with Baldwinian refinement, :attr:`errors` are those of :attr:`learned`).
+    the fitness as it is now, and, on a memory, screens every offspring and refines the
+    refined set by gradient when the config asks (``screening_steps``,
+    ``refinement_steps``); afterwards :attr:`population` and :attr:`errors` belong
+    together (with Baldwinian refinement or screening, :attr:`errors` are those of
+    :attr:`learned`).
     """
 
     def __init__(
@@ -76,7 +78,7 @@ class PBGA:
         #: ``[P, n_outputs]`` errors of :attr:`population` at the last step (None before).
         self.errors: torch.Tensor | None = None
         #: the phenotypes that :attr:`errors` score: :attr:`population` itself, or with
-        #: Baldwinian refinement the population with its refined genes.
+        #: Baldwinian refinement or screening the population with its learnt genes.
         self.learned: Population = self.population
         self.generation = 0
         #: the short-term memory last stepped on; saved with the engine.
@@ -119,7 +121,8 @@ class PBGA:
                     if config.inheritance == Inheritance.lamarckian and population is screened:
                         population = learned
                     elif config.inheritance == Inheritance.lamarckian:
-                        population, adam = _written_back(population, screened, learned, adam)
+                        offspring = screened_rows(len(population), kept, self.device)
+                        population, adam = _written_back(population, screened, learned, adam, offspring)
         except Exception:
             # A failed step (bad fitness, bad memory) leaves the engine as it was.
             self.generator.set_state(generator_state)
@@ -468,15 +471,18 @@ class PBGA:
 
 
 def _written_back(
-    population: Population, screened: Population, learned: Population, adam: AdamState
+    population: Population, screened: Population, learned: Population, adam: AdamState, offspring: torch.Tensor
 ) -> tuple[Population, AdamState]:
     """Lamarckian refinement after Baldwinian screening: ``population`` with the genes of
     ``learned`` in the rows that refinement moved from ``screened``, and ``adam`` with a
-    fresh state in the rows that screening alone moved (their genes stay as they were)."""
+    fresh state in the ``offspring [O]`` rows it did not move (screened alone, their genes
+    stay as they were bred)."""
     refined = (learned.genes != screened.genes).any(1)
-    screened_only = (screened.genes != population.genes).any(1) & ~refined
+    screened_alone = torch.zeros_like(refined)
+    screened_alone[offspring] = True
+    screened_alone &= ~refined
     genes = torch.where(refined[:, None], learned.genes, population.genes)
-    return population.with_genes(genes), adam.with_rows(screened_only, AdamState.fresh(genes[screened_only]))
+    return population.with_genes(genes), adam.with_rows(screened_alone, AdamState.fresh(genes[screened_alone]))
 
 
 def _entry(
