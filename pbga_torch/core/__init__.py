@@ -16,7 +16,7 @@ from pbga_torch.core.engine import PBGA, FitnessFunction
 from pbga_torch.core.express import Phenotype
 from pbga_torch.core.genome import Architecture, Population, pattern_name
 from pbga_torch.core.memory import MemoryPolicy, ShortTermMemory
-from pbga_torch.core.refinement import Inheritance, Refined
+from pbga_torch.core.refinement import Inheritance, Refined, RefinedDraw
 from pbga_torch.core.scaling import MemoryScaling, ScaledModel, Scaling
 from pbga_torch.core.stats import GenerationStats
 from pbga_torch.core.world_model import ChangeModel, ModuleNetwork, WorldModel, change_targets, changed
@@ -36,6 +36,7 @@ __all__ = [
     "Phenotype",
     "Population",
     "Refined",
+    "RefinedDraw",
     "ScaledModel",
     "Scaling",
     "ShortTermMemory",
