@@ -104,6 +104,7 @@ nav:
       - Neutrality: experiments/neutrality.md
       - The world-model task suite: experiments/task_suite.md
       - "The suite, tuned on validation": experiments/honest_suite.md
+      - Screening and the refined set: experiments/screening.md
       - Replay of a real log: experiments/replay.md
       - Online world models: experiments/online_world_model.md
       - Dynamic fitness: experiments/dynamic_fitness.md
