@@ -26,6 +26,8 @@ import numbers
 from collections.abc import Mapping
 from typing import Any
 
+import torch
+
 
 def is_int(value: object) -> bool:
     """An integer, numpy's included; bool is not a number here."""
@@ -278,3 +280,74 @@ def check_settings(settings: Any) -> None:
         if rule is not None:
             value = rule.check(f"{prefix}.{field.name}", getattr(settings, field.name))
             object.__setattr__(settings, field.name, value)
+
+
+#: Who a saved state belongs to, as its refusals name it.
+ENGINE_STATE = "the saved engine state"
+
+
+def state_entry(
+    state: Mapping[str, Any],
+    key: str,
+    kind: type,
+    where: str = "",
+    optional: bool = False,
+    required: bool = True,
+    owner: str = ENGINE_STATE,
+) -> Any:
+    """``state[key]`` of a saved state, refused when it is missing (unless not
+    ``required``: None then) or not a ``kind`` (or None, when ``optional``), naming the key
+    as ``where + key`` of ``owner``.
+
+    Raises:
+        ValueError: "<owner> has no <key>" or "<owner>'s <key> must be ..., got ...".
+    """
+    if key not in state:
+        if required:
+            raise ValueError(f"{owner} has no {where}{key}")
+        return None
+    value = state[key]
+    if (value is None and optional) or isinstance(value, kind):
+        return value
+    expected = "a dict" if kind is Mapping else f"a {kind.__name__}"
+    raise ValueError(
+        f"{owner}'s {where}{key} must be {'None or ' if optional else ''}{expected}, got {type(value).__name__}"
+    )
+
+
+def state_count(
+    state: Mapping[str, Any], key: str, low: int, where: str = "", high: int | None = None, owner: str = ENGINE_STATE
+) -> int:
+    """``state[key]`` (:func:`state_entry`), refused unless it is an integer in ``[low, high]``."""
+    value = state_entry(state, key, object, where, owner=owner)
+    if not is_int(value) or value < low or (high is not None and value > high):
+        bounds = f">= {low}" if high is None else f"in [{low}, {high}]"
+        raise ValueError(f"{owner}'s {where}{key} must be an integer {bounds}, got {value!r}")
+    return int(value)
+
+
+def state_tensor(
+    state: Mapping[str, Any],
+    key: str,
+    shape: tuple[int, ...],
+    dtype: torch.dtype | None = None,
+    floating: bool = False,
+    where: str = "",
+    optional: bool = False,
+    required: bool = True,
+    owner: str = ENGINE_STATE,
+) -> torch.Tensor | None:
+    """``state[key]`` (:func:`state_entry`), refused unless it is a tensor of ``shape``, of
+    ``dtype`` or, with ``floating``, of a real floating-point dtype; None where
+    :func:`state_entry` gives None."""
+    value = state_entry(state, key, torch.Tensor, where, optional, required, owner)
+    if value is None:
+        return None
+    wrong_dtype = (dtype is not None and value.dtype != dtype) or (floating and not value.is_floating_point())
+    if tuple(value.shape) != shape or wrong_dtype:
+        kind = "floating-point" if floating else str(dtype).removeprefix("torch.")
+        raise ValueError(
+            f"{owner}'s {where}{key} must be a {kind} tensor of shape {list(shape)}, "
+            f"got {str(value.dtype).removeprefix('torch.')} {list(value.shape)}"
+        )
+    return value

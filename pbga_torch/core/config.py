@@ -109,6 +109,11 @@ class PBGAConfig:
         eval_budget_bytes: activations of one evaluation chunk stay under this (>= 1);
             the population is evaluated in chunks when it would not fit.
         dtype: :class:`DType` (``"float32"`` or ``"float64"``) of the genes and the evaluation.
+        validation_share: the share of a memory's pairs held out of the fitting, in
+            [0, 1): evolution and refinement fit the others, and the world model's modules
+            (``PBGA.best``) are chosen on these (:meth:`ShortTermMemory.held_out
+            <pbga_torch.core.memory.ShortTermMemory.held_out>` says which). 0 (the
+            default) holds out none: everything is fitted and chosen on every pair.
     """
 
     population: int = setting(400, Integer(low=2))
@@ -131,6 +136,7 @@ class PBGAConfig:
     scaling: Scaling = setting(Scaling.none, OneOf(Scaling))
     eval_budget_bytes: int = setting(256 * 2**20, Integer(low=1))
     dtype: DType = setting(DType.float32, OneOf(DType))
+    validation_share: float = setting(0.0, Real(0.0, 1.0, high_open=True, noun="a share"))
 
     def __post_init__(self) -> None:
         check_settings(self)

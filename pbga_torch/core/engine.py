@@ -9,7 +9,7 @@ from typing import Any
 import torch
 
 from pbga_torch.core import selection
-from pbga_torch.core.checks import is_int, plain_settings
+from pbga_torch.core.checks import ENGINE_STATE, plain_settings, state_count, state_entry, state_tensor
 from pbga_torch.core.config import PBGAConfig
 from pbga_torch.core.express import Phenotype, mask_unexpressed, memory_errors
 from pbga_torch.core.genome import Architecture, Population
@@ -39,6 +39,8 @@ class PBGA:
     the fitness as it is now, and refines it by gradient when the config asks
     (``refinement_steps``); afterwards :attr:`population` and :attr:`errors` belong
     together (with Baldwinian refinement, :attr:`errors` are those of :attr:`learned`).
+    On a memory, it then keeps the best expresser of each output so far (:attr:`best`),
+    which :meth:`world_model` assembles.
     """
 
     def __init__(
@@ -87,6 +89,17 @@ class PBGA:
         #: with Lamarckian refinement, Adam's state of each individual of :attr:`population`
         #: (an elite's is carried into the next generation; offspring start fresh); else None.
         self.adam: AdamState | None = None
+        #: after a step on a memory, ``n_outputs`` phenotypes: row k the best expresser of
+        #: output k among those of every step so far, re-scored on the memory at each step
+        #: (on its held-out pairs with ``PBGAConfig.validation_share``); :meth:`world_model`'s
+        #: modules are its rows. None before and after a step on a fitness function.
+        self.best: Population | None = None
+        #: ``[n_outputs, n_outputs]`` the errors of :attr:`best`'s rows at the last step, as
+        #: they were chosen on; None with :attr:`best`.
+        self.best_errors: torch.Tensor | None = None
+        #: the :attr:`ShortTermMemory.revision` of :attr:`memory` that :attr:`best_errors`
+        #: were measured on (None: not known to be the memory's pairs as they are).
+        self._best_revision: int | None = None
 
     def step(self, fitness: Fitness) -> GenerationStats:
         """One generation: breed (after the first step), then evaluate.
@@ -111,37 +124,122 @@ class PBGA:
                 learned, errors, adam = self.refine(fitness, population, errors, adam)
                 if self.config.inheritance == Inheritance.lamarckian:
                     population = learned
+            best, best_errors = self._kept_best(fitness, learned, errors)
         except Exception:
             # A failed step (bad fitness, bad memory) leaves the engine as it was.
             self.generator.set_state(generator_state)
             raise
         self.population, self.errors, self.learned, self.adam = population, errors, learned, adam
+        self.best, self.best_errors = best, best_errors
         self.generation += 1
         if isinstance(fitness, ShortTermMemory):
+            self._best_revision = fitness.revision
             self.memory = fitness
             self.scaling = self.memory_scaling(fitness)
+        else:
+            self.scaling = None  # a fitness function's errors are never scaled
         return self.stats()
+
+    def _kept_best(
+        self, fitness: Fitness, learned: Population, errors: torch.Tensor
+    ) -> tuple[Population | None, torch.Tensor | None]:
+        """:attr:`best` and :attr:`best_errors` after a step whose phenotypes ``learned``
+        have ``errors [P, n_outputs]`` on the fitted pairs (None, None on a fitness function).
+
+        The candidates are the best expresser of each output in ``learned`` on the choice
+        pairs (the held-out ones, else the fitted ones); row k of the result is, of
+        :attr:`best` and the candidates, the best on output k (:attr:`best` on a tie).
+        :attr:`best` is re-scored on the choice pairs when the memory changed since it was
+        scored, and keeps its errors when it did not: on a fixed memory the best error of
+        each output never rises, not even by a rounding of another evaluation batch.
+        """
+        if not isinstance(fitness, ShortTermMemory):
+            return None, None
+        held_out = self.validation_pairs(fitness)
+        choice = errors if held_out is None else memory_errors(learned, *held_out, self.config.eval_budget_bytes)
+        rows = _ranked(choice, learned.output_patterns()).argmin(0)
+        candidates, candidate_errors = learned[rows], choice[rows]
+        if self.best is None:
+            return candidates, candidate_errors
+        if fitness is self.memory and fitness.revision == self._best_revision:
+            previous = self.best_errors
+        else:
+            pairs = self.memory_pairs(fitness) if held_out is None else held_out
+            previous = memory_errors(self.best, *pairs, self.config.eval_budget_bytes)
+        pool = Population(
+            self.arch,
+            torch.cat([self.best.promoters, candidates.promoters]),
+            torch.cat([self.best.genes, candidates.genes]),
+        )
+        pool_errors = torch.cat([previous, candidate_errors])
+        rows = _ranked(pool_errors, pool.output_patterns()).argmin(0)
+        return pool[rows], pool_errors[rows]
 
     def memory_scaling(self, memory: ShortTermMemory) -> MemoryScaling | None:
         """The scaling of ``memory``'s pairs with ``PBGAConfig.scaling="memory"``, else None."""
         return None if self.config.scaling == Scaling.none else MemoryScaling.of(*self._moved(memory))
 
     def memory_pairs(self, memory: ShortTermMemory) -> tuple[torch.Tensor, torch.Tensor]:
-        """``memory``'s inputs and targets as the networks see them: on the genes' device
-        and dtype, and scaled (:meth:`memory_scaling`)."""
+        """The pairs of ``memory`` that evolution and refinement fit, as the networks see
+        them: on the genes' device and dtype, scaled (:meth:`memory_scaling`), and without
+        the held-out ones (:meth:`validation_pairs`).
+
+        Raises:
+            ValueError: when a value is not finite in the genes' dtype, or, without
+                scaling, a target lies outside [0, 1] (the sigmoid outputs' range).
+        """
+        inputs, targets = self._scaled(memory)
+        held_out = self._held_out(memory)
+        return (inputs, targets) if held_out is None else (inputs[~held_out], targets[~held_out])
+
+    def validation_pairs(self, memory: ShortTermMemory) -> tuple[torch.Tensor, torch.Tensor] | None:
+        """The pairs of ``memory`` held out of the fitting, on which :attr:`best` is chosen,
+        as :meth:`memory_pairs` gives the others; None without ``PBGAConfig.validation_share``
+        or when the share holds out none or all of the stored pairs (all are fitted then)."""
+        held_out = self._held_out(memory)
+        if held_out is None:
+            return None
+        inputs, targets = self._scaled(memory)
+        return inputs[held_out], targets[held_out]
+
+    def _held_out(self, memory: ShortTermMemory) -> torch.Tensor | None:
+        """``[len(memory)]`` bool, the pairs held out (:meth:`ShortTermMemory.held_out`), or
+        None (:meth:`validation_pairs`)."""
+        if self.config.validation_share == 0:
+            return None
+        held_out = memory.held_out(self.config.validation_share).to(self.device)
+        return held_out if 0 < int(held_out.sum()) < len(held_out) else None
+
+    def _scaled(self, memory: ShortTermMemory) -> tuple[torch.Tensor, torch.Tensor]:
+        """All of ``memory``'s pairs as the networks see them (:meth:`memory_pairs`)."""
         inputs, targets = self._moved(memory)
         if self.config.scaling == Scaling.none:
+            outside = (targets < 0) | (targets > 1)
+            if outside.any():
+                raise ValueError(
+                    f"the memory holds targets outside [0, 1], which the networks' sigmoid outputs cannot reach, "
+                    f"at [row, column] {outside.nonzero().tolist()[:5]}: scale them, or use "
+                    f'PBGAConfig(scaling="memory")'
+                )
             return inputs, targets
         scaling = MemoryScaling.of(inputs, targets)
         return scaling.inputs(inputs), scaling.targets(targets)
 
     def _moved(self, memory: ShortTermMemory) -> tuple[torch.Tensor, torch.Tensor]:
-        """``memory``'s inputs and targets on the genes' device and in their dtype."""
+        """``memory``'s inputs and targets on the genes' device and in their dtype, refused
+        when a value is not finite once cast (1e39 is inf in float32)."""
         genes = self.population.genes
-        return (
-            memory.inputs.to(device=genes.device, dtype=genes.dtype),
-            memory.targets.to(device=genes.device, dtype=genes.dtype),
-        )
+        moved = []
+        for name, values in (("inputs", memory.inputs), ("targets", memory.targets)):
+            values = values.to(device=genes.device, dtype=genes.dtype)
+            bad = ~torch.isfinite(values)
+            if bad.any():
+                raise ValueError(
+                    f"the memory's {name} hold values that are not finite as {genes.dtype}, the genes' dtype, "
+                    f"at [row, column] {bad.nonzero().tolist()[:5]}"
+                )
+            moved.append(values)
+        return moved[0], moved[1]
 
     def breed(self) -> Population:
         """The next generation from :attr:`population` and :attr:`errors`: elites, then
@@ -211,12 +309,9 @@ class PBGA:
         if not isinstance(errors, torch.Tensor) or tuple(errors.shape) != expected:
             shape = list(errors.shape) if isinstance(errors, torch.Tensor) else type(errors).__name__
             raise ValueError(f"the fitness function must return errors of shape {list(expected)}, got {shape}")
-        if torch.isnan(errors).any():
-            raise ValueError(
-                f"the fitness function returned NaN errors for individuals "
-                f"{torch.isnan(errors).any(1).nonzero().squeeze(1).tolist()[:10]}"
-            )
-        return mask_unexpressed(errors.to(population.genes.dtype), patterns)
+        errors = _checked_errors(errors.to(self.device), "the fitness function returned")
+        # never cast to a lower precision: float64 errors that differ by 1e-9 stay apart
+        return mask_unexpressed(errors.to(torch.promote_types(errors.dtype, population.genes.dtype)), patterns)
 
     def refine(
         self,
@@ -235,7 +330,9 @@ class PBGA:
         Returns:
             the population with the refined genes in place, its errors ``[P, n_outputs]``,
             and ``adam`` with the refined individuals' states where their descents ended
-            (None when ``adam`` is None).
+            (None when ``adam`` is None). An individual whose descent ends with a gene, or
+            the error of an output it expresses, not finite keeps its genes, errors and
+            Adam state as they were.
         """
         if self.config.refined == Refined.elites:
             finite = errors[:, torch.isfinite(errors).any(0)]  # [P, outputs anyone expresses]
@@ -253,6 +350,11 @@ class PBGA:
             self.config.eval_budget_bytes,
             None if adam is None else adam[rows],
         )
+        # a descent that diverged (a gene or an expressed output's error not finite) is discarded
+        expressed = population.output_patterns()[rows]
+        sound = torch.isfinite(refined_genes).all(1) & (torch.isfinite(refined_errors) | ~expressed).all(1)
+        rows, refined_genes, refined_errors = rows[sound], refined_genes[sound], refined_errors[sound]
+        ended = ended[sound]
         genes, errors = genes.clone(), errors.clone()
         genes[rows], errors[rows] = refined_genes, refined_errors
         return population.with_genes(genes), errors, None if adam is None else adam.with_rows(rows, ended)
@@ -273,18 +375,33 @@ class PBGA:
         return generation_stats(self.population, self.errors, self.generation, self.config.mutation_scale)
 
     def world_model(self) -> WorldModel | ScaledModel:
-        """The assembled multi-module model of the current population; with
-        ``PBGAConfig.scaling="memory"``, a :class:`ScaledModel` in the memory's units."""
+        """The assembled multi-module model: after a step on a memory, of :attr:`best`
+        (its individuals are rows of it), else of the current phenotypes (:attr:`learned`);
+        with ``PBGAConfig.scaling="memory"`` and a memory, a :class:`ScaledModel` in the
+        memory's units."""
         if self.errors is None:
             raise RuntimeError("world_model() needs errors: call step() first")
-        model = WorldModel.assemble(self.learned, self.errors)
+        if self.best is None:
+            model = WorldModel.assemble(self.learned, self.errors)
+        else:
+            model = WorldModel.assemble(self.best, self.best_errors)
         return model if self.scaling is None else ScaledModel(model, self.scaling)
 
     def state_dict(self) -> dict[str, Any]:
         """Everything needed to resume exactly: population, errors, generation, the
-        random generator's state and the short-term memory (and, with Baldwinian
-        refinement, the refined genes)."""
+        random generator's state, the short-term memory, the best expressers so far
+        (:attr:`best`, :attr:`best_errors`) and, with Baldwinian refinement, the refined
+        genes. Plain tensors and numbers: it loads with ``torch.load(weights_only=True)``."""
         learned = None if self.learned is self.population else self.learned.genes.clone()
+        best = None
+        if self.best is not None:
+            best = {
+                "promoters": self.best.promoters.clone(),
+                "genes": self.best.genes.clone(),
+                "errors": self.best_errors.clone(),
+                # whether the errors were measured on the saved memory's pairs as they are
+                "scored": self.memory is not None and self.memory.revision == self._best_revision,
+            }
         return {
             "arch": dataclasses.asdict(self.arch),
             "config": plain_settings(self.config),
@@ -300,6 +417,7 @@ class PBGA:
             "learned_genes": learned,
             "scaling": None if self.scaling is None else self.scaling.state_dict(),
             "adam": None if self.adam is None else self.adam.state_dict(),
+            "best": best,
         }
 
     def load_state_dict(self, state: dict[str, Any], strict: bool = True) -> None:
@@ -318,9 +436,11 @@ class PBGA:
         the engine as it was.
 
         Raises:
-            ValueError: naming a key that is missing or holds the wrong kind or shape of
-                value (``genes``, ``memory.inputs``), the architecture, the population
-                size or (when strict) the first setting that differs.
+            ValueError: naming a key that is missing or holds the wrong kind, shape or
+                range of value (``genes``, ``memory.inputs``, ``errors`` with a NaN or a
+                negative value, ``generator`` that is no generator's state), the
+                architecture, the population size or (when strict) the first setting
+                that differs.
         """
         self._check_state(state, strict)
         dtype = self.config.torch_dtype
@@ -333,6 +453,10 @@ class PBGA:
         )
         learned = state.get("learned_genes")
         learned = population if learned is None else population.with_genes(learned.to(self.device, dtype))
+        best = state["best"]
+        if best is not None:
+            best_errors = best["errors"].to(self.device)
+            best = Population(self.arch, best["promoters"].to(self.device), best["genes"].to(self.device, dtype))
         scaling, adam = state.get("scaling"), state.get("adam")
         scaling = None if scaling is None else MemoryScaling.from_state_dict(scaling, self.device, dtype)
         adam = None if adam is None else AdamState.from_state_dict(adam, self.device, dtype)
@@ -344,37 +468,48 @@ class PBGA:
         else:
             memory.load_state_dict(state["memory"])  # checked to fit it: the copies cannot fail
         self.memory, self.population, self.learned, self.scaling, self.adam = memory, population, learned, scaling, adam
+        self.best, self.best_errors = best, None if best is None else best_errors
+        scored = best is not None and memory is not None and state["best"]["scored"]
+        self._best_revision = memory.revision if scored else None
         self.errors = None if state["errors"] is None else state["errors"].to(self.device)
         self.generation = int(state["generation"])
         self.generator.set_state(state["generator"])
 
     def _check_state(self, state: dict[str, Any], strict: bool) -> None:
-        """Refuse a state with a missing key or a value of the wrong kind or shape, of
-        another architecture, population size or kind of mutation scales, with a memory
+        """Refuse a state with a missing key or a value of the wrong kind, shape or range,
+        of another architecture, population size or kind of mutation scales, with a memory
         that this engine's cannot take, and when ``strict`` one saved under other settings."""
         if not isinstance(state, Mapping):
             raise ValueError(f"the saved engine state must be a dict, got {type(state).__name__}")
-        arch = _entry(state, "arch", Mapping)
+        arch = state_entry(state, "arch", Mapping)
         for key in ("n_inputs", "hidden", "n_outputs"):
-            _entry(arch, key, object, "arch.")
+            state_entry(arch, key, object, "arch.")
         try:
             saved = Architecture(**{**arch, "hidden": tuple(arch["hidden"])})
         except (TypeError, ValueError) as error:
             raise ValueError(f"the saved engine state's arch is not an architecture: {error}") from None
         if saved != self.arch:
             raise ValueError(f"the saved engine has architecture {saved}, this one {self.arch}")
-        layout, genes, size = self.arch.layout, _entry(state, "genes", torch.Tensor), self.config.population
+        layout, genes, size = self.arch.layout, state_entry(state, "genes", torch.Tensor), self.config.population
         n_genes, n_outputs = layout.n_genes, self.arch.n_outputs
         if genes.dim() == 2 and genes.shape[1] == n_genes and genes.shape[0] != size:
             raise ValueError(f"the saved population has {genes.shape[0]} individuals, this engine's config says {size}")
-        _tensor(state, "genes", (size, n_genes), floating=True)
-        _tensor(state, "promoters", (size, layout.n_units), dtype=torch.bool)
-        _tensor(state, "errors", (size, n_outputs), floating=True, optional=True)
-        _tensor(state, "learned_genes", (size, n_genes), floating=True, optional=True, required=False)
+        state_tensor(state, "genes", (size, n_genes), floating=True)
+        state_tensor(state, "promoters", (size, layout.n_units), dtype=torch.bool)
+        errors = state_tensor(state, "errors", (size, n_outputs), floating=True, optional=True)
+        if errors is not None:
+            _checked_errors(errors, f"{ENGINE_STATE}'s errors hold")
+        state_tensor(state, "learned_genes", (size, n_genes), floating=True, optional=True, required=False)
         generator = self.generator.get_state()
-        _tensor(state, "generator", tuple(generator.shape), dtype=generator.dtype)
-        _count(state, "generation", 0)
-        config = _entry(state, "config", Mapping)
+        saved_generator = state_tensor(state, "generator", tuple(generator.shape), dtype=generator.dtype)
+        try:
+            torch.Generator(self.device).set_state(saved_generator)
+        except (RuntimeError, ValueError) as error:
+            raise ValueError(
+                f"{ENGINE_STATE}'s generator is not a state of a {self.device} generator: {error}"
+            ) from None
+        state_count(state, "generation", 0)
+        config = state_entry(state, "config", Mapping)
         if strict:
             ours = plain_settings(self.config)
             for name, value in config.items():
@@ -383,101 +518,70 @@ class PBGA:
                         f"the saved engine has PBGAConfig.{name}={value!r}, this one {ours.get(name)!r} "
                         f"(load_state_dict(state, strict=False) keeps this engine's settings)"
                     )
-        scales = _tensor(state, "mutation_scales", (size,), floating=True, optional=True, required=False)
+        scales = state_tensor(state, "mutation_scales", (size,), floating=True, optional=True, required=False)
         if (scales is None) != (not self.config.mutation_adaptation):
             raise ValueError(
                 f"the saved engine {'has' if scales is not None else 'has no'} self-adaptive mutation scales, "
                 f"but this one's PBGAConfig.mutation_adaptation is {self.config.mutation_adaptation}"
             )
-        scaling = _entry(state, "scaling", Mapping, optional=True, required=False)
+        scaling = state_entry(state, "scaling", Mapping, optional=True, required=False)
         if scaling is not None:
             for key in ("input_mean", "input_std", "target_low", "target_span"):
                 width = self.arch.n_inputs if key.startswith("input") else n_outputs
-                _tensor(scaling, key, (width,), floating=True, where="scaling.")
-        adam = _entry(state, "adam", Mapping, optional=True, required=False)
+                state_tensor(scaling, key, (width,), floating=True, where="scaling.")
+        adam = state_entry(state, "adam", Mapping, optional=True, required=False)
         if adam is not None:
             for key, shape in (("first", (size, n_genes)), ("second", (size, n_genes)), ("steps", (size,))):
-                _tensor(adam, key, shape, floating=True, where="adam.")
-        memory = _entry(state, "memory", Mapping, optional=True)
+                state_tensor(adam, key, shape, floating=True, where="adam.")
+        best = state_entry(state, "best", Mapping, optional=True)
+        if best is not None:
+            state_tensor(best, "promoters", (n_outputs, layout.n_units), dtype=torch.bool, where="best.")
+            state_tensor(best, "genes", (n_outputs, n_genes), floating=True, where="best.")
+            best_errors = state_tensor(best, "errors", (n_outputs, n_outputs), floating=True, where="best.")
+            _checked_errors(best_errors, f"{ENGINE_STATE}'s best.errors hold")
+            state_entry(best, "scored", bool, "best.")
+        memory = state_entry(state, "memory", Mapping, optional=True)
         if memory is not None:
             self._check_memory_state(memory)
 
     def _check_memory_state(self, memory: Mapping[str, Any]) -> None:
         """Refuse a saved memory (:meth:`ShortTermMemory.state_dict`) with a missing key or a
-        value of the wrong kind or shape, of pairs other than the architecture's, or one
-        that the attached memory cannot take."""
-        sizes = {key: _count(memory, key, 1, "memory.") for key in ("capacity", "n_inputs", "n_outputs")}
+        value of the wrong kind, shape or range (:meth:`ShortTermMemory.check_state`), of
+        pairs other than the architecture's, or one that the attached memory cannot take."""
+        sizes = {key: state_count(memory, key, 1, "memory.") for key in ("capacity", "n_inputs", "n_outputs")}
         if (sizes["n_inputs"], sizes["n_outputs"]) != (self.arch.n_inputs, self.arch.n_outputs):
             raise ValueError(
                 f"the saved memory's pairs are {sizes['n_inputs']} -> {sizes['n_outputs']} but the architecture "
                 f"is {self.arch.n_inputs} -> {self.arch.n_outputs}"
             )
-        capacity, policy = sizes["capacity"], _entry(memory, "policy", str, "memory.")
         if self.memory is not None:
-            for key, value in (*sizes.items(), ("policy", policy)):
+            for key in ("capacity", "n_inputs", "n_outputs", "policy", "scaled"):
+                value = state_entry(memory, key, object, "memory.")
                 if value != getattr(self.memory, key):
                     raise ValueError(f"saved memory has {key}={value!r}, this one {getattr(self.memory, key)!r}")
-        _tensor(memory, "inputs", (capacity, sizes["n_inputs"]), floating=True, where="memory.")
-        _tensor(memory, "targets", (capacity, sizes["n_outputs"]), floating=True, where="memory.")
-        _count(memory, "size", 0, "memory.", high=capacity)
-        _count(memory, "next", 0, "memory.", high=capacity - 1)
-        if "stamps" in memory:
-            _tensor(memory, "stamps", (capacity,), dtype=torch.long, where="memory.")
-            _count(memory, "added", 0, "memory.")
+        ShortTermMemory.check_state(memory, ENGINE_STATE, "memory.")
 
 
-def _entry(
-    state: Mapping[str, Any], key: str, kind: type, where: str = "", optional: bool = False, required: bool = True
-) -> Any:
-    """``state[key]``, refused when it is missing (unless not ``required``: None then) or
-    not a ``kind`` (or None, when ``optional``), naming the key as ``where + key``.
+def _checked_errors(errors: torch.Tensor, what: str) -> torch.Tensor:
+    """``errors [P, n_outputs]``, refused unless they are real floating-point values, none
+    NaN, -inf or negative (+inf, for an output not expressed, is allowed); ``what`` begins
+    the refusal ("the fitness function returned").
 
     Raises:
-        ValueError: "the saved engine state has no <key>" or "... <key> must be ..., got ...".
+        ValueError: "<what> ... errors for individuals [...]", naming the first ten rows.
     """
-    if key not in state:
-        if required:
-            raise ValueError(f"the saved engine state has no {where}{key}")
-        return None
-    value = state[key]
-    if (value is None and optional) or isinstance(value, kind):
-        return value
-    expected = "a dict" if kind is Mapping else f"a {kind.__name__}"
-    raise ValueError(
-        f"the saved engine state's {where}{key} must be {'None or ' if optional else ''}{expected}, "
-        f"got {type(value).__name__}"
-    )
+    if not errors.is_floating_point():
+        raise ValueError(f"{what} errors of dtype {str(errors.dtype).removeprefix('torch.')}: they must be real floats")
+    for name, bad in (("NaN", torch.isnan(errors)), ("negative", errors < 0)):
+        if bad.any():
+            rows = bad.any(1).nonzero().squeeze(1).tolist()[:10]
+            raise ValueError(f"{what} {name} errors for individuals {rows}: errors must be >= 0 or +inf")
+    return errors
 
 
-def _count(state: Mapping[str, Any], key: str, low: int, where: str = "", high: int | None = None) -> int:
-    """``state[key]`` (:func:`_entry`), refused unless it is an integer in ``[low, high]``."""
-    value = _entry(state, key, object, where)
-    if not is_int(value) or value < low or (high is not None and value > high):
-        bounds = f">= {low}" if high is None else f"in [{low}, {high}]"
-        raise ValueError(f"the saved engine state's {where}{key} must be an integer {bounds}, got {value!r}")
-    return int(value)
-
-
-def _tensor(
-    state: Mapping[str, Any],
-    key: str,
-    shape: tuple[int, ...],
-    dtype: torch.dtype | None = None,
-    floating: bool = False,
-    where: str = "",
-    optional: bool = False,
-    required: bool = True,
-) -> torch.Tensor | None:
-    """``state[key]`` (:func:`_entry`), refused unless it is a tensor of ``shape``, of
-    ``dtype`` or, with ``floating``, of a floating-point dtype."""
-    value = _entry(state, key, torch.Tensor, where, optional, required)
-    if value is None:
-        return None
-    wrong_dtype = (dtype is not None and value.dtype != dtype) or (floating and not value.is_floating_point())
-    if tuple(value.shape) != shape or wrong_dtype:
-        kind = "floating-point" if floating else str(dtype).removeprefix("torch.")
-        raise ValueError(
-            f"the saved engine state's {where}{key} must be a {kind} tensor of shape {list(shape)}, "
-            f"got {str(value.dtype).removeprefix('torch.')} {list(value.shape)}"
-        )
-    return value
+def _ranked(errors: torch.Tensor, patterns: torch.Tensor) -> torch.Tensor:
+    """``errors [K, n_outputs]`` as a ranking of expressers: an output's expressers by their
+    error, one whose error is not finite after every finite one, and those who do not
+    express it after all of them."""
+    largest = torch.finfo(errors.dtype).max
+    return torch.where(patterns, errors.nan_to_num(nan=largest, posinf=largest), float("inf"))

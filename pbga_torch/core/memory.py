@@ -8,11 +8,12 @@ dynamic: each engine step evaluates on the memory as it is then.
 from __future__ import annotations
 
 import enum
+from collections.abc import Mapping
 from typing import Any
 
 import torch
 
-from pbga_torch.core.checks import Integer, OneOf
+from pbga_torch.core.checks import Flag, Integer, OneOf, state_count, state_entry, state_tensor
 
 
 class MemoryPolicy(enum.StrEnum):
@@ -24,6 +25,9 @@ class MemoryPolicy(enum.StrEnum):
 
 #: Inputs closer than this in every entry are the same situation for ``"diverse"``.
 MATCH_TOLERANCE = 1e-6
+
+#: What the refusals of :meth:`ShortTermMemory.load_state_dict` call the state.
+MEMORY_STATE = "the saved memory"
 
 
 class ShortTermMemory:
@@ -41,7 +45,11 @@ class ShortTermMemory:
             in units of each input's standard deviation over the stored pairs (an input
             that does not vary counts in its own units). Rare situations stay, and a
             changed world does not leave contradictory pairs behind.
-        device, dtype: where and how the pairs are stored.
+        device, dtype: where and how the pairs are stored (a real floating-point dtype).
+        scaled: the engine scales the pairs by the memory's statistics
+            (``PBGAConfig.scaling="memory"``), so targets may be any finite values. False
+            (the default): every target must lie in [0, 1], the range of the networks'
+            sigmoid outputs (0 and 1 are its limits, which a model approaches).
     """
 
     def __init__(
@@ -52,12 +60,16 @@ class ShortTermMemory:
         policy: MemoryPolicy | str = MemoryPolicy.fifo,
         device: str | torch.device = "cpu",
         dtype: torch.dtype = torch.float32,
+        scaled: bool = False,
     ) -> None:
         capacity, n_inputs, n_outputs = (
             Integer(low=1).check(f"ShortTermMemory.{name}", value)
             for name, value in (("capacity", capacity), ("n_inputs", n_inputs), ("n_outputs", n_outputs))
         )
         policy = OneOf(MemoryPolicy).check("ShortTermMemory.policy", policy)
+        if not isinstance(dtype, torch.dtype) or not dtype.is_floating_point:
+            raise ValueError(f"ShortTermMemory.dtype must be a real floating-point torch dtype, got {dtype!r}")
+        self.scaled = Flag().check("ShortTermMemory.scaled", scaled)
         self.capacity = capacity
         self.n_inputs = n_inputs
         self.n_outputs = n_outputs
@@ -68,6 +80,7 @@ class ShortTermMemory:
         self._next = 0  # the slot FIFO writes next
         self._stamps = torch.zeros(capacity, dtype=torch.long, device=device)  # when each slot was written
         self._added = 0  # pairs added so far
+        self._revision = 0  # changes to the stored pairs so far
 
     def __len__(self) -> int:
         return self._size
@@ -83,17 +96,35 @@ class ShortTermMemory:
         return self._targets[: self._size]
 
     @property
+    def revision(self) -> int:
+        """How many times the stored pairs have changed (by :meth:`add`,
+        :meth:`keep_newest` or :meth:`load_state_dict`) since the memory was made: a memory
+        whose revision has not moved holds the same pairs."""
+        return self._revision
+
+    @property
     def added_at(self) -> torch.Tensor:
         """``[len]`` long: when each stored pair was written, in the order of :attr:`inputs`;
         a pair written later has a larger number (the newest, the largest)."""
         return self._stamps[: self._size].clone()
+
+    def held_out(self, share: float) -> torch.Tensor:
+        """``[len]`` bool: the stored pairs held back for validation when a ``share`` in
+        [0, 1) of them is: the pair added as number t (:attr:`added_at`) is held back when
+        ``floor((t + 1) share) > floor(t share)``, which holds back one pair of every
+        ``1 / share`` added, spread evenly over time, each on its side for as long as it
+        is stored."""
+        stamps = self._stamps[: self._size].to(torch.float64)
+        return torch.floor((stamps + 1) * share) > torch.floor(stamps * share)
 
     def add(self, inputs: torch.Tensor, targets: torch.Tensor) -> None:
         """Store one pair (``[n_inputs]``, ``[n_outputs]``) or a batch
         (``[B, n_inputs]``, ``[B, n_outputs]``).
 
         Raises:
-            ValueError: on a wrong shape or a NaN/inf value; nothing is stored then.
+            ValueError: on a wrong shape, bool or complex values, a NaN/inf value, or (in
+                a memory that is not ``scaled``) a target outside [0, 1]; nothing is
+                stored then.
         """
         inputs = self._checked("inputs", inputs, self.n_inputs)
         targets = self._checked("targets", targets, self.n_outputs)
@@ -108,9 +139,12 @@ class ShortTermMemory:
             # Each new pair may replace one added just before it, so they go one by one.
             for row in range(inputs.shape[0]):
                 self._add_diverse(inputs[row], targets[row])
+        self._revision += 1
 
     def _checked(self, name: str, value: torch.Tensor, width: int) -> torch.Tensor:
         value = torch.as_tensor(value)
+        if value.dtype == torch.bool or value.is_complex():
+            raise ValueError(f"{name} must be real numbers, got {str(value.dtype).removeprefix('torch.')} values")
         shape = list(value.shape)
         if value.dim() == 1:
             value = value[None]
@@ -125,6 +159,8 @@ class ShortTermMemory:
                 f"{name} holds values that are not finite as {self._inputs.dtype} (NaN, inf, or beyond its range) "
                 f"at [row, column] {where}{' ...' if bad.sum() > 5 else ''}"
             )
+        if name == "targets" and not self.scaled:
+            _check_unit_targets(value, "targets")
         return value
 
     def _add_fifo(self, inputs: torch.Tensor, targets: torch.Tensor) -> None:
@@ -168,6 +204,7 @@ class ShortTermMemory:
         self._stamps[:n] = self._stamps[kept]
         self._size = n
         self._next = n % self.capacity
+        self._revision += 1
 
     def state_dict(self) -> dict[str, Any]:
         return {
@@ -175,6 +212,7 @@ class ShortTermMemory:
             "n_inputs": self.n_inputs,
             "n_outputs": self.n_outputs,
             "policy": str(self.policy),
+            "scaled": self.scaled,
             "inputs": self._inputs.clone(),
             "targets": self._targets.clone(),
             "size": self._size,
@@ -184,9 +222,17 @@ class ShortTermMemory:
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        for key in ("capacity", "n_inputs", "n_outputs", "policy"):
-            if state[key] != getattr(self, key):
-                raise ValueError(f"saved memory has {key}={state[key]!r}, this one {getattr(self, key)!r}")
+        """Restore a state from :meth:`state_dict`, checked whole
+        (:meth:`check_state`) before anything is copied, so that a refused state leaves
+        the memory as it was.
+
+        Raises:
+            ValueError: naming the key that is missing or wrong, or the first of
+                ``capacity``, ``n_inputs``, ``n_outputs``, ``policy`` and ``scaled`` that
+                differs from this memory's.
+        """
+        self.check_state(state)
+        self.check_fits(state)
         self._inputs.copy_(state["inputs"])
         self._targets.copy_(state["targets"])
         self._size = int(state["size"])
@@ -199,9 +245,50 @@ class ShortTermMemory:
             order = (self._next + torch.arange(self._size)) % self.capacity if full else torch.arange(self._size)
             self._stamps[order.to(self._stamps.device)] = torch.arange(self._size, device=self._stamps.device)
             self._added = self._size
+        self._revision += 1
+
+    def check_fits(self, state: dict[str, Any]) -> None:
+        """Refuse a saved memory (checked by :meth:`check_state`) of another capacity,
+        width, policy or scaling than this one's."""
+        for key in ("capacity", "n_inputs", "n_outputs", "policy", "scaled"):
+            if state[key] != getattr(self, key):
+                raise ValueError(f"saved memory has {key}={state[key]!r}, this one {getattr(self, key)!r}")
+
+    @staticmethod
+    def check_state(state: Any, owner: str = MEMORY_STATE, where: str = "") -> None:
+        """Refuse a saved memory (:meth:`state_dict`) with a missing key or a value of
+        the wrong kind, shape or range: sizes, a policy, real floating-point pairs of the
+        saved widths, finite stored pairs (in [0, 1] when not ``scaled``), and a size and
+        next slot within the capacity. Refusals name the key as ``where + key`` of ``owner``.
+
+        Raises:
+            ValueError: "<owner> has no <key>" or "<owner>'s <key> must be ..., got ...".
+        """
+        if not isinstance(state, Mapping):
+            raise ValueError(f"{owner} must be a dict, got {type(state).__name__}")
+        sizes = [state_count(state, key, 1, where, owner=owner) for key in ("capacity", "n_inputs", "n_outputs")]
+        capacity, n_inputs, n_outputs = sizes
+        policy = state_entry(state, "policy", str, where, owner=owner)
+        if policy not in tuple(MemoryPolicy):
+            raise ValueError(f"{owner}'s {where}policy must be one of {[str(p) for p in MemoryPolicy]}, got {policy!r}")
+        scaled = state_entry(state, "scaled", bool, where, owner=owner)
+        inputs = state_tensor(state, "inputs", (capacity, n_inputs), floating=True, where=where, owner=owner)
+        targets = state_tensor(state, "targets", (capacity, n_outputs), floating=True, where=where, owner=owner)
+        size = state_count(state, "size", 0, where, high=capacity, owner=owner)
+        state_count(state, "next", 0, where, high=capacity - 1, owner=owner)
+        if "stamps" in state:
+            state_tensor(state, "stamps", (capacity,), dtype=torch.long, where=where, owner=owner)
+            state_count(state, "added", 0, where, owner=owner)
+        for key, stored in (("inputs", inputs[:size]), ("targets", targets[:size])):
+            if not torch.isfinite(stored).all():
+                raise ValueError(f"{owner}'s {where}{key} hold values that are not finite among the {size} stored")
+        if not scaled:
+            _check_unit_targets(targets[:size], f"{owner}'s {where}targets")
 
     @classmethod
     def from_state_dict(cls, state: dict[str, Any], device: str | torch.device = "cpu") -> ShortTermMemory:
+        """A new memory on ``device`` holding a saved one (:meth:`load_state_dict`)."""
+        cls.check_state(state)
         memory = cls(
             state["capacity"],
             state["n_inputs"],
@@ -209,6 +296,19 @@ class ShortTermMemory:
             state["policy"],
             device=device,
             dtype=state["inputs"].dtype,
+            scaled=state["scaled"],
         )
         memory.load_state_dict(state)
         return memory
+
+
+def _check_unit_targets(targets: torch.Tensor, name: str) -> None:
+    """Refuse ``targets [B, n_outputs]`` outside [0, 1], naming ``name`` and the first positions."""
+    outside = (targets < 0) | (targets > 1)
+    if outside.any():
+        where = outside.nonzero().tolist()[:5]
+        raise ValueError(
+            f"{name} must lie in [0, 1], the range of the networks' sigmoid outputs, unless the memory is "
+            f'scaled (ShortTermMemory(..., scaled=True) for PBGAConfig(scaling="memory")); '
+            f"got values outside at [row, column] {where}{' ...' if outside.sum() > 5 else ''}"
+        )

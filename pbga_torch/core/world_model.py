@@ -129,6 +129,10 @@ class WorldModel(nn.Module):
             population: P individuals.
             errors: ``[P, n_outputs]``, +inf where not expressed.
 
+        Of an output's expressers, one with the lowest error is picked, the first of those
+        tied; when every expresser's error is +inf (or NaN), the first expresser. An
+        individual never covers an output it does not express.
+
         Raises:
             ValueError: when some output is expressed by no individual.
         """
@@ -136,7 +140,9 @@ class WorldModel(nn.Module):
         missing = (~patterns.any(0)).nonzero().squeeze(1).tolist()
         if missing:
             raise ValueError(f"no individual expresses output(s) {missing}; evolve longer or enlarge the population")
-        best = errors.masked_fill(~patterns, float("inf")).argmin(0).tolist()
+        largest = torch.finfo(errors.dtype).max
+        ranking = torch.where(patterns, errors.nan_to_num(nan=largest, posinf=largest), float("inf"))
+        best = ranking.argmin(0).tolist()
         covers: dict[int, list[int]] = {}
         for output, individual in enumerate(best):
             covers.setdefault(individual, []).append(output)

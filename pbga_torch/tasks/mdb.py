@@ -157,7 +157,7 @@ def _iterate(parts: _Parts, logger: TensorBoardLogger, settings: MDBSettings) ->
     state.records.append(IterationRecord.of(iteration))
     if state.first_model is None:
         state.first_model = iteration.evolution.model
-        state.first_genes = model_to_plain(state.first_model, brain.world_models.learned)
+        state.first_genes = model_to_plain(state.first_model, brain.world_models.best)
     described = iteration.evolution.model.describe()
     if described != state.modules:
         state.modules = described

@@ -4,7 +4,8 @@ import pytest
 import torch
 
 import pbga_torch as pb
-from pbga_torch.core.express import Phenotype
+from pbga_torch.core.express import Phenotype, memory_errors
+from pbga_torch.core.genome import Population
 
 ARCH = pb.Architecture(n_inputs=3, hidden=(5, 5), n_outputs=2)
 
@@ -423,3 +424,257 @@ def test_a_state_with_a_missing_or_wrong_key_is_refused_naming_it_and_changes_no
 def test_a_state_that_is_not_a_dict_is_refused():
     with pytest.raises(ValueError, match="the saved engine state must be a dict, got list"):
         pb.PBGA(ARCH, pb.PBGAConfig(population=10)).load_state_dict([])
+
+
+def five_to_three(n: int, seed: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """Pairs of a 5-input, 3-output task, targets in [0, 1]."""
+    generator = torch.Generator().manual_seed(seed)
+    x = torch.rand(n, 5, generator=generator)
+    y = torch.stack(
+        [
+            torch.sigmoid(3 * (x[:, 0] - x[:, 1]) * x[:, 2]),
+            0.5 + 0.4 * torch.sin(4 * x[:, 3] + x[:, 4]),
+            0.2 + 0.6 * x[:, 0] * x[:, 4],
+        ],
+        1,
+    )
+    return x, y
+
+
+def world_model_errors(engine: pb.PBGA, x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
+    """``[n_outputs]`` MSE of ``engine.world_model()`` on the pairs."""
+    with torch.no_grad():
+        return (engine.world_model()(x) - y).square().mean(0)
+
+
+@pytest.mark.parametrize(
+    ("task", "settings"),
+    [
+        ("five_to_three", dict(population=100, refinement_rate=0.05)),
+        ("five_to_three", dict(population=100, refined="population", refinement_rate=0.05)),
+        ("five_to_three", dict(population=100, inheritance="baldwinian", refinement_rate=0.05)),
+        ("stream", dict(population=60, refinement_rate=0.05)),
+        ("stream", dict(population=60, refinement_rate=0.05, validation_share=0.25)),
+    ],
+)
+@pytest.mark.parametrize("seed", [0, 1])
+def test_on_a_fixed_memory_the_best_error_of_each_output_never_rises(task, settings, seed):
+    x, y = five_to_three(150, seed) if task == "five_to_three" else stream(150, seed)
+    memory = pb.ShortTermMemory(len(x), x.shape[1], y.shape[1])
+    memory.add(x, y)
+    arch = pb.Architecture(n_inputs=x.shape[1], hidden=(6, 6), n_outputs=y.shape[1])
+    engine = pb.PBGA(arch, pb.PBGAConfig(**settings), seed=seed)
+    engine.step(memory)
+    best, model = engine.best_errors.diagonal().clone(), world_model_errors(engine, x, y)
+    for _ in range(12):
+        engine.step(memory)
+        assert (engine.best_errors.diagonal() <= best).all(), (engine.generation, engine.best_errors.diagonal(), best)
+        now = world_model_errors(engine, x, y)
+        if "validation_share" not in settings:  # chosen on every pair: its error on them is the best's
+            assert (now <= model * (1 + 1e-5)).all(), (engine.generation, now, model)
+            torch.testing.assert_close(now, engine.best_errors.diagonal(), rtol=1e-4, atol=1e-7)
+        best, model = engine.best_errors.diagonal().clone(), now
+    assert (engine.best_errors.diagonal() <= engine.errors.min(0).values * (1 + 1e-6)).all() or (
+        "validation_share" in settings
+    )
+
+
+def test_the_best_so_far_is_re_scored_on_the_memory_as_it_is_now():
+    x, y = stream(60)
+    memory = pb.ShortTermMemory(20, 3, 2)
+    engine = pb.PBGA(ARCH, pb.PBGAConfig(population=40, refinement_steps=5), seed=4)
+    for t in range(30):
+        memory.add(x[t], y[t])
+        engine.step(memory)
+        expected = memory_errors_of(engine.best, engine)
+        torch.testing.assert_close(engine.best_errors, expected, rtol=1e-5, atol=1e-7)
+        # each output's module is at least as good as anyone's now
+        assert (engine.best_errors.diagonal() <= engine.errors.min(0).values * (1 + 1e-5) + 1e-7).all()
+
+
+def memory_errors_of(population: Population, engine: pb.PBGA) -> torch.Tensor:
+    return memory_errors(population, *engine.memory_pairs(engine.memory), 2**30)
+
+
+def test_the_world_model_is_made_of_the_best_and_its_individuals_are_rows_of_it():
+    engine = pb.PBGA(ARCH, pb.PBGAConfig(population=30, refinement_steps=2), seed=0)
+    engine.step(filled_memory(20))
+    model = engine.world_model()
+    for network in model.networks:
+        assert all(engine.best.output_patterns()[network.individual, k] for k in network.outputs)
+        assert all(engine.best_errors[network.individual, k] == engine.best_errors[k, k] for k in network.outputs)
+
+
+def test_a_fitness_function_step_keeps_no_best_and_assembles_the_population():
+    engine = pb.PBGA(ARCH, pb.PBGAConfig(population=12), seed=0)
+    engine.step(filled_memory(10))
+    assert engine.best is not None
+    engine.step(lambda ph, pat: torch.rand(len(ph), 2, generator=torch.Generator().manual_seed(0)))
+    assert engine.best is None and engine.best_errors is None
+    best = engine.errors.argmin(0).tolist()
+    assert sorted(set(engine.world_model().individuals)) == sorted(set(best))
+
+
+def test_the_best_so_far_is_saved_and_resumed_exactly():
+    x, y = stream(30)
+    config = pb.PBGAConfig(population=30, refinement_steps=3, validation_share=0.2)
+    whole = pb.PBGA(ARCH, config, seed=5)
+    online_run(whole, pb.ShortTermMemory(12, 3, 2), x, y, 0, 30)
+    first = pb.PBGA(ARCH, config, seed=5)
+    online_run(first, pb.ShortTermMemory(12, 3, 2), x, y, 0, 15)
+    resumed = pb.PBGA(ARCH, config, seed=1)
+    saved = io.BytesIO()
+    torch.save(first.state_dict(), saved)
+    saved.seek(0)
+    resumed.load_state_dict(torch.load(saved, weights_only=True))
+    online_run(resumed, resumed.memory, x, y, 15, 30)
+    assert torch.equal(resumed.best.genes, whole.best.genes)
+    assert torch.equal(resumed.best_errors, whole.best_errors)
+
+
+def test_a_refinement_that_is_not_finite_is_discarded(monkeypatch):
+    from pbga_torch.core import engine as engine_module
+
+    real = engine_module.refine
+
+    def diverging(population, *args):
+        genes, errors, ended = real(population, *args)
+        genes[0, 0] = float("nan")  # the first refined individual's descent diverged
+        errors[1] = torch.where(torch.isfinite(errors[1]), float("inf"), errors[1])  # the second's error overflowed
+        return genes, errors, ended
+
+    engine = pb.PBGA(ARCH, pb.PBGAConfig(population=20, refinement_steps=2, refined="population"), seed=0)
+    memory = filled_memory(10)
+    engine.step(memory)
+    monkeypatch.setattr(engine_module, "refine", diverging)
+    engine.step(memory)
+    assert torch.isfinite(engine.population.genes).all()
+    unrefined = engine.evaluate(memory)
+    assert torch.equal(engine.errors[:2], unrefined[:2])  # kept as they were
+    patterns = engine.population.output_patterns()
+    assert torch.isfinite(engine.errors[patterns]).all()
+
+
+def test_a_memory_whose_values_are_not_finite_in_the_genes_dtype_is_refused_and_changes_nothing():
+    engine = pb.PBGA(ARCH, pb.PBGAConfig(population=12, scaling="memory"), seed=0)
+    memory = pb.ShortTermMemory(4, 3, 2, dtype=torch.float64, scaled=True)
+    memory.add(
+        torch.rand(4, 3, dtype=torch.float64), torch.tensor([[0.0, 1e39], [0, 1], [1, 0], [2, 3]], dtype=torch.float64)
+    )
+    with pytest.raises(ValueError, match=r"the memory's targets hold values that are not finite as torch.float32"):
+        engine.step(memory)
+    assert engine.errors is None and engine.generation == 0
+
+
+def test_targets_outside_the_unit_range_are_refused_without_scaling():
+    engine = pb.PBGA(ARCH, pb.PBGAConfig(population=12), seed=0)
+    memory = pb.ShortTermMemory(4, 3, 2, scaled=True)
+    memory.add(torch.rand(4, 3), torch.tensor([[0.0, 1.5], [0, 1], [1, 0], [0.5, 0.5]]))
+    with pytest.raises(ValueError, match=r"targets outside \[0, 1\].*\[\[0, 1\]\].*scaling=\"memory\""):
+        engine.step(memory)
+
+
+def test_a_fitness_function_step_after_a_memory_is_not_scaled():
+    engine = pb.PBGA(ARCH, pb.PBGAConfig(population=12, scaling="memory"), seed=0)
+    memory = pb.ShortTermMemory(10, 3, 2, scaled=True)
+    memory.add(torch.rand(10, 3) * 50, torch.rand(10, 2) * 20)
+    engine.step(memory)
+    assert engine.scaling is not None
+    engine.step(lambda ph, pat: torch.rand(len(ph), 2, generator=torch.Generator().manual_seed(0)))
+    assert engine.scaling is None
+    assert isinstance(engine.world_model(), pb.WorldModel)
+
+
+@pytest.mark.parametrize(
+    ("errors", "message"),
+    [
+        (torch.zeros(12, 2, dtype=torch.long), "returned errors of dtype int64: they must be real floats"),
+        (torch.zeros(12, 2, dtype=torch.bool), "returned errors of dtype bool"),
+        (torch.zeros(12, 2, dtype=torch.complex64), "returned errors of dtype complex64"),
+        (torch.tensor([[0.0, 1.0]] * 11 + [[float("-inf"), 0.0]]), r"returned negative errors for individuals \[11\]"),
+        (torch.tensor([[0.0, -1e-3]] * 2 + [[0.0, 1.0]] * 10), r"returned negative errors for individuals \[0, 1\]"),
+    ],
+)
+def test_bad_errors_from_a_fitness_function_are_refused_naming_what(errors, message):
+    engine = pb.PBGA(ARCH, pb.PBGAConfig(population=12), seed=0)
+    with pytest.raises(ValueError, match=message):
+        engine.step(lambda ph, pat: errors)
+    assert engine.errors is None and engine.generation == 0
+
+
+def test_errors_from_a_fitness_function_keep_their_precision():
+    engine = pb.PBGA(ARCH, pb.PBGAConfig(population=20), seed=0)
+    errors = 1 + 1e-9 * torch.arange(20, dtype=torch.float64)[:, None].expand(20, 2)
+    engine.step(lambda ph, pat: errors)
+    patterns = engine.population.output_patterns()
+    assert engine.errors.dtype == torch.float64
+    assert torch.equal(engine.errors[patterns], errors[patterns])
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
+def test_errors_from_a_fitness_function_are_moved_to_the_engines_device():
+    engine = pb.PBGA(ARCH, pb.PBGAConfig(population=12), seed=0, device="cuda")
+    engine.step(lambda ph, pat: torch.ones(12, 2))
+    assert engine.errors.device.type == "cuda"
+
+
+@pytest.mark.parametrize(
+    ("path", "value", "message"),
+    [
+        ("generator", torch.zeros(5056, dtype=torch.uint8), "generator is not a state of a cpu generator"),
+        ("errors", torch.zeros(5, 2), r"errors must be a floating-point tensor of shape \[12, 2\], got float32 \[5"),
+        ("errors", torch.full((12, 2), float("nan")), "errors hold NaN errors"),
+        ("errors", torch.full((12, 2), -1.0), "errors hold negative errors"),
+        ("memory.targets", torch.zeros(8, 3), r"memory.targets must be a floating-point tensor of shape \[8, 2\]"),
+        ("memory.targets", torch.full((8, 2), 2.0), r"memory.targets must lie in \[0, 1\]"),
+        ("memory.inputs", torch.full((8, 3), float("nan")), "memory.inputs hold values that are not finite"),
+        ("memory.scaled", KeyError, "the saved engine state has no memory.scaled"),
+        ("best", KeyError, "the saved engine state has no best"),
+        ("best.genes", torch.zeros(3, 74), r"best.genes must be a floating-point tensor of shape \[2, 74\]"),
+        ("best.errors", torch.full((2, 2), -1.0), "best.errors hold negative errors"),
+    ],
+)
+def test_a_state_with_a_wrong_value_is_refused_before_anything_changes(path, value, message):
+    engine = refined_engine(seed=1)
+    before = engine_state(engine)
+    memory = engine.memory.state_dict()
+    state = broken(engine_state(refined_engine(seed=2)), path, value)
+    with pytest.raises(ValueError, match=message):
+        engine.load_state_dict(state)
+    after = engine_state(engine)
+    for key in ("promoters", "genes", "errors", "generator", "mutation_scales"):
+        assert torch.equal(after[key], before[key]), key
+    assert all(torch.equal(after["best"][k], before["best"][k]) for k in ("promoters", "genes", "errors"))
+    assert all(torch.equal(engine.memory.state_dict()[k], memory[k]) for k in ("inputs", "targets", "stamps"))
+
+
+def test_a_fresh_engine_refusing_a_state_keeps_its_generator_and_population():
+    fresh = pb.PBGA(ARCH, pb.PBGAConfig(population=12, refinement_steps=2), seed=1)
+    genes, generator = fresh.population.genes.clone(), fresh.generator.get_state()
+    state = broken(engine_state(refined_engine(seed=2)), "generator", torch.zeros(5056, dtype=torch.uint8))
+    with pytest.raises(ValueError, match="generator"):
+        fresh.load_state_dict(state)
+    assert torch.equal(fresh.population.genes, genes) and torch.equal(fresh.generator.get_state(), generator)
+    assert fresh.memory is None and fresh.errors is None
+
+
+def test_validation_pairs_are_held_out_of_the_fitting_and_choose_the_best():
+    memory = filled_memory(20)
+    engine = pb.PBGA(ARCH, pb.PBGAConfig(population=30, refinement_steps=2, validation_share=0.25), seed=0)
+    engine.step(memory)
+    held_out = memory.held_out(0.25)
+    assert held_out.sum() == 5
+    fitted, validation = engine.memory_pairs(memory), engine.validation_pairs(memory)
+    assert torch.equal(fitted[0], memory.inputs[~held_out]) and torch.equal(validation[1], memory.targets[held_out])
+    torch.testing.assert_close(engine.errors, memory_errors(engine.learned, *fitted, 2**30))
+    torch.testing.assert_close(engine.best_errors, memory_errors(engine.best, *validation, 2**30))
+
+
+def test_without_a_validation_share_every_pair_is_fitted():
+    memory = filled_memory(20)
+    engine = pb.PBGA(ARCH, pb.PBGAConfig(population=12), seed=0)
+    assert engine.validation_pairs(memory) is None
+    assert torch.equal(engine.memory_pairs(memory)[0], memory.inputs)
+    one = pb.ShortTermMemory(5, 3, 2)
+    one.add(*stream(1))
+    assert pb.PBGA(ARCH, pb.PBGAConfig(population=12, validation_share=0.5)).validation_pairs(one) is None

@@ -69,7 +69,7 @@ def test_diverse_measures_similarity_in_input_space_scaled_per_input():
     # Input 1 spans 100 times the range of input 0: unscaled, it would decide alone.
     memory = pb.ShortTermMemory(capacity=3, n_inputs=2, n_outputs=1, policy="diverse")
     memory.add(torch.tensor([[0.0, 0.0], [1.0, 0.0], [0.5, 100.0]]), torch.zeros(3, 1))
-    memory.add(torch.tensor([0.9, 40.0]), torch.tensor([5.0]))  # near (1, 0) in scaled units, not (0.5, 100)
+    memory.add(torch.tensor([0.9, 40.0]), torch.tensor([1.0]))  # near (1, 0) in scaled units, not (0.5, 100)
     assert sorted(memory.inputs[:, 0].tolist()) == pytest.approx([0.0, 0.5, 0.9])
     assert 100.0 in memory.inputs[:, 1].tolist()
 
@@ -203,3 +203,75 @@ def test_a_memory_saved_without_ages_loads_them_in_fifo_order():
     restored.keep_newest(2)
     memory.keep_newest(2)
     assert rows(restored.inputs) == rows(memory.inputs) == rows(x[4:])
+
+
+@pytest.mark.parametrize(
+    "inputs, targets, message",
+    [
+        (torch.zeros(1, 3), torch.tensor([[0.5, 1.5]]), r"targets must lie in \[0, 1\].* \[\[0, 1\]\]"),
+        (torch.zeros(1, 3), torch.tensor([[-0.1, 0.5]]), r"targets must lie in \[0, 1\].* \[\[0, 0\]\]"),
+        (torch.zeros(1, 3, dtype=torch.bool), torch.zeros(1, 2), "inputs must be real numbers, got bool"),
+        (torch.zeros(1, 3), torch.zeros(1, 2, dtype=torch.complex64), "targets must be real numbers, got complex64"),
+    ],
+)
+def test_targets_out_of_the_unit_range_bool_and_complex_values_are_refused(inputs, targets, message):
+    memory = pb.ShortTermMemory(capacity=4, n_inputs=3, n_outputs=2)
+    memory.add(*pairs(2))
+    before = snapshot(memory)
+    with pytest.raises(ValueError, match=message):
+        memory.add(inputs, targets)
+    assert_same(snapshot(memory), before)
+
+
+def test_a_scaled_memory_takes_targets_of_any_range_and_the_unit_range_holds_its_ends():
+    scaled = pb.ShortTermMemory(capacity=4, n_inputs=3, n_outputs=2, scaled=True)
+    scaled.add(torch.zeros(2, 3), torch.tensor([[-5.0, 40.0], [0.0, 1.0]]))
+    assert len(scaled) == 2
+    unit = pb.ShortTermMemory(capacity=4, n_inputs=3, n_outputs=2)
+    unit.add(torch.zeros(2, 3), torch.tensor([[0.0, 1.0], [1.0, 0.0]]))
+    assert len(unit) == 2
+
+
+def test_a_memory_of_another_dtype_than_a_real_float_is_refused():
+    with pytest.raises(ValueError, match=r"dtype must be a real floating-point torch dtype, got torch\.int64"):
+        pb.ShortTermMemory(4, 3, 2, dtype=torch.int64)
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "message"),
+    [
+        ("targets", torch.zeros(4, 3), r"the saved memory's targets must be a floating-point tensor of shape \[4, 2\]"),
+        ("inputs", torch.zeros(4, 3, dtype=torch.long), r"inputs must be a floating-point tensor"),
+        ("size", 5, r"the saved memory's size must be an integer in \[0, 4\], got 5"),
+        ("next", 4, r"next must be an integer in \[0, 3\]"),
+        ("targets", torch.full((4, 2), 3.0), r"the saved memory's targets must lie in \[0, 1\]"),
+        ("inputs", torch.full((4, 3), float("inf")), "inputs hold values that are not finite"),
+        ("scaled", None, "scaled must be a bool, got NoneType"),
+        ("policy", "lifo", r"policy must be one of \['fifo', 'diverse'\], got 'lifo'"),
+        ("capacity", 5, "saved memory has capacity=5, this one 4"),
+    ],
+)
+def test_a_saved_memory_with_a_wrong_value_is_refused_and_nothing_is_loaded(key, value, message):
+    memory = pb.ShortTermMemory(capacity=4, n_inputs=3, n_outputs=2)
+    memory.add(*pairs(3))
+    before = snapshot(memory)
+    other = pb.ShortTermMemory(capacity=4, n_inputs=3, n_outputs=2)
+    other.add(*pairs(4, seed=1))
+    state = other.state_dict()
+    state[key] = value
+    if key == "capacity":
+        state["inputs"], state["targets"], state["stamps"] = torch.zeros(5, 3), torch.zeros(5, 2), torch.zeros(5).long()
+    with pytest.raises(ValueError, match=message):
+        memory.load_state_dict(state)
+    assert_same(snapshot(memory), before)
+
+
+def test_one_pair_in_each_five_is_held_out_at_a_fifth_and_stays_on_its_side():
+    memory = pb.ShortTermMemory(capacity=10, n_inputs=3, n_outputs=2)
+    x, y = pairs(23)
+    memory.add(x[:10], y[:10])
+    held = memory.held_out(0.2)
+    assert held.tolist() == [t % 5 == 4 for t in range(10)]
+    memory.add(x[10:23], y[10:23])  # the ring wrapped: pairs 13 to 22 are stored
+    assert memory.held_out(0.2).tolist() == [t % 5 == 4 for t in memory.added_at.tolist()]
+    assert not memory.held_out(0.0).any()

@@ -20,7 +20,7 @@ def in_user_units(n: int = 120) -> tuple[torch.Tensor, torch.Tensor]:
 
 
 def memory_of(x: torch.Tensor, y: torch.Tensor) -> pb.ShortTermMemory:
-    memory = pb.ShortTermMemory(len(x), x.shape[1], y.shape[1])
+    memory = pb.ShortTermMemory(len(x), x.shape[1], y.shape[1], scaled=True)
     memory.add(x, y)
     return memory
 
@@ -55,17 +55,15 @@ def evolved(x: torch.Tensor, y: torch.Tensor, scaling: str, generations: int = 6
 
 
 def test_an_engine_learns_pairs_in_the_users_units_and_its_model_answers_in_them():
-    """Without scaling the sigmoid outputs cannot reach targets in the tens: the error
-    stays above the targets' variance; scaled, it falls well below it."""
+    """The sigmoid outputs cannot reach targets in the tens: without scaling such a memory
+    is refused; scaled, the error falls well below the targets' variance."""
     x, y = in_user_units()
-    variance = y.var(0, correction=0)
-    relative = {}
-    for scaling in ("none", "memory"):
-        model = evolved(x, y, scaling).world_model()
-        with torch.no_grad():
-            relative[scaling] = ((model(x) - y).square().mean(0) / variance).max().item()
-    assert relative["none"] > 1.0
-    assert relative["memory"] < 0.5
+    with pytest.raises(ValueError, match=r"targets outside \[0, 1\]"):
+        evolved(x, y, "none")
+    model = evolved(x, y, "memory").world_model()
+    with torch.no_grad():
+        relative = ((model(x) - y).square().mean(0) / y.var(0, correction=0)).max().item()
+    assert relative < 0.5
     assert isinstance(model, pb.ScaledModel) and len(model.describe()) == len(model.networks) >= 1
 
 
@@ -91,9 +89,10 @@ def test_errors_are_in_scaled_units_and_refinement_descends_on_them():
     model = engine.world_model()
     best = engine.errors.argmin(0)
     with torch.no_grad():
-        # The world model's error on each output, scaled back, is the engine's best error.
+        # The world model's error on each output, scaled back, is the best's error so far.
         scaled_error = (scaling.targets(model(x)) - scaling.targets(y)).square().mean(0)
-    torch.testing.assert_close(scaled_error, stats.best_error, rtol=1e-4, atol=1e-6)
+    torch.testing.assert_close(scaled_error, engine.best_errors.diagonal(), rtol=1e-4, atol=1e-6)
+    assert (engine.best_errors.diagonal() <= stats.best_error).all()
     assert torch.equal(engine.errors[best, torch.arange(2)], stats.best_error)
 
 

@@ -165,3 +165,17 @@ def test_change_targets_invert_what_the_change_model_adds():
     targets = change_targets(current, following)
     assert targets.min() >= 0 and targets.max() <= 1
     torch.testing.assert_close(current + 2 * targets - 1, following)
+
+
+@pytest.mark.parametrize("fill", [float("inf"), float("nan")])
+def test_an_output_whose_expressers_all_err_infinitely_goes_to_its_first_expresser(fill):
+    population = random_population(ARCH, 6, seed=4)
+    outputs = ARCH.layout.unit_slices[-1]
+    population.promoters[:, outputs] = True
+    population.promoters[:3, outputs.start] = False  # rows 0-2 do not express output 0
+    errors = torch.rand(6, 3, generator=torch.Generator().manual_seed(4))
+    errors[:, 0] = fill
+    errors = errors.masked_fill(~population.output_patterns(), float("inf"))
+    model = pb.WorldModel.assemble(population, errors)
+    covered = {k: m.individual for m in model.networks for k in m.outputs}
+    assert covered[0] == 3
