@@ -104,6 +104,7 @@ nav:
       - Neutrality: experiments/neutrality.md
       - The world-model task suite: experiments/task_suite.md
       - Replay of a real log: experiments/replay.md
+      - Validation share: experiments/validation_share.md
       - Dynamic fitness: experiments/dynamic_fitness.md
       - Per-output selection: experiments/selection.md
       - A world that changes: experiments/world_change.md

@@ -152,7 +152,7 @@ class AdamMLP:
 
 class EvolvedLearner:
     """A PBGA engine as a learner: ``generations`` steps on the memory per ``learn``,
-    predictions by the world model assembled from the last generation.
+    predictions by the engine's world model after the last of them (``PBGA.world_model``).
 
     Args:
         engine: the PBGA (or the fixed-topology GA from :func:`fixed_topology_config`).
@@ -167,7 +167,7 @@ class EvolvedLearner:
 
     @property
     def model(self) -> WorldModel | None:
-        """The world model of the last generation (None before any ``learn``), assembled
+        """The engine's world model at its last generation (None before any ``learn``), assembled
         when first asked for: a learner stepped many times between predictions (the
         suite's fixed memories) assembles it only for the generations it predicts with."""
         if self.engine.errors is None:
