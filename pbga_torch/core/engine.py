@@ -90,9 +90,10 @@ class PBGA:
         #: (an elite's is carried into the next generation; offspring start fresh); else None.
         self.adam: AdamState | None = None
         #: after a step on a memory, ``n_outputs`` phenotypes: row k the best expresser of
-        #: output k among those of every step so far, re-scored on the memory at each step
-        #: (on its held-out pairs with ``PBGAConfig.validation_share``); :meth:`world_model`'s
-        #: modules are its rows. None before and after a step on a fitness function.
+        #: output k among those of every step so far, scored again whenever the memory
+        #: changed (on its held-out pairs with ``PBGAConfig.validation_share``);
+        #: :meth:`world_model`'s modules are its rows. None before the first step and after
+        #: a step on a fitness function.
         self.best: Population | None = None
         #: ``[n_outputs, n_outputs]`` the errors of :attr:`best`'s rows at the last step, as
         #: they were chosen on; None with :attr:`best`.
