@@ -107,6 +107,7 @@ nav:
       - Screening and the refined set: experiments/screening.md
       - Replay of a real log: experiments/replay.md
       - Online world models: experiments/online_world_model.md
+      - Validation share: experiments/validation_share.md
       - Dynamic fitness: experiments/dynamic_fitness.md
       - Per-output selection: experiments/selection.md
       - A world that changes: experiments/world_change.md

@@ -125,6 +125,11 @@ class PBGAConfig:
             are not refined afterwards: ``"baldwinian"`` (only their error after screening
             counts, for the selection and the world model; the genes stay) or
             ``"lamarckian"`` (written back). Refined individuals follow ``inheritance``.
+        validation_share: the share of a memory's pairs held out of the fitting, in
+            [0, 1): evolution and refinement fit the others, and the world model's modules
+            (``PBGA.best``) are chosen on these (:meth:`ShortTermMemory.held_out
+            <pbga_torch.core.memory.ShortTermMemory.held_out>` says which). 0 (the
+            default) holds out none: everything is fitted and chosen on every pair.
     """
 
     population: int = setting(400, Integer(low=2))
@@ -150,6 +155,7 @@ class PBGAConfig:
     refined_draw: RefinedDraw = setting(RefinedDraw.per_output, OneOf(RefinedDraw))
     screening_steps: int = setting(0, Integer(low=0))
     screening_inheritance: Inheritance = setting(Inheritance.baldwinian, OneOf(Inheritance))
+    validation_share: float = setting(0.0, Real(0.0, 1.0, high_open=True, noun="a share"))
 
     def __post_init__(self) -> None:
         check_settings(self)
