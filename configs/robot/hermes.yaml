@@ -12,17 +12,21 @@ env_kwargs:
   terminate_on_collision: true
   obstacles: true
   # IR readings per period, of which each IR entry keeps the nearest (8 holds what the
-  # swinging legs sweep past; 1 reads once, at the period's end).
-  ir_samples: 1
+  # swinging legs sweep past; 1 reads once, at the period's end, as the paper's sensing).
+  ir_samples: 8
 perception: pbga_torch.envs.hermes.OBSTACLE_PERCEPTION
 perception_names: [distance, angle, ir_left, ir_front, ir_right]
 action_feedback: null
 # Satisfaction: closeness to the objective, more when facing it, falling to 0 as the
-# nearest virtual IR reading goes below 0.15 m. `+robot.satisfaction.reached=0.0589` makes
-# it 1 at the objective (the distance reading at reach_radius 0.2 m; docs/experiments/mdb_oracle.md).
+# front virtual IR reading goes below 0.15 m (what the robot walks into; arriving beside a
+# wall or a box is not punished). `robot.satisfaction.clearance=nearest` cuts it by the
+# nearest of the three virtual readings instead (with `robot.env_kwargs.ir_samples=1`, the
+# earlier default task). `+robot.satisfaction.reached=0.0589` makes it 1 at the objective
+# (the distance reading at reach_radius 0.2 m; docs/experiments/mdb_oracle.md).
 satisfaction:
   _target_: pbga_torch.envs.hermes.obstacle_satisfaction
   _partial_: true
+  clearance: front
 success: reached
 success_share: null
 # The angle wraps around (0 and 1 are both straight behind).

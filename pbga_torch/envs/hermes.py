@@ -25,11 +25,11 @@ Observation: ``Box(0, 1, (11,), float32)``
 The IR sensors sit on the legs, which swing with the gait, so one reading sees an
 obstacle or misses it by the gait's phase: nearing a box, the front reading at each
 period's end can alternate between nothing in range and the box. ``ir_samples=n``
-keeps the nearest range of n readings spread over each period (with 8, one every 62.5 ms
-at the 0.5 s period, the legs sweep through most of their swing), as a sensor that holds
-its nearest reading until it is read; the default, 1, reads once, at the period's end.
-With several readings, world models predict the virtual IR
-sensors better (see docs/experiments/mdb_diagnoses.md).
+keeps the nearest range of n readings spread over each period, as a sensor that holds
+its nearest reading until it is read: the default, 8 (one every 62.5 ms at the 0.5 s
+period), holds what the legs sweep past; 1 reads once, at the period's end (the paper's
+sensing). With held readings, world models predict the virtual IR sensors near obstacles
+(see docs/experiments/mdb_diagnoses.md and docs/experiments/mdb_sensing.md).
 
 The arena has three box obstacles (``obstacles=False`` removes them, leaving an open
 arena where the objective is always reached by turning and walking).
@@ -50,7 +50,8 @@ For the Multilevel Darwinist Brain, two tasks:
   ``world_model_perception``; the satisfaction is :func:`satisfaction`;
 - with obstacles: the perception adds the virtual IR sensors
   (:data:`OBSTACLE_PERCEPTION`: distance, angle, left, front, right), and the
-  satisfaction, :func:`obstacle_satisfaction`, falls to 0 as the robot nears an obstacle.
+  satisfaction, :func:`obstacle_satisfaction`, falls to 0 as the robot walks into an
+  obstacle (its front virtual IR sensor nears one).
 
 Every one of these lies in [0, 1].
 
@@ -62,18 +63,22 @@ import gymnasium as gym
 import numpy as np
 from numpy.typing import ArrayLike
 
-from pbga_torch.core.checks import Flag, Integer, Real
+from pbga_torch.core.checks import Flag, Integer, OneOf, Real
 from pbga_torch.envs.mujoco_model import RobotEnv, rangefinder_distances, unit_interval, wrap_angle
 
 __all__ = [
     "ANGLE",
     "CLEARANCE",
+    "CLEARANCE_SENSORS",
     "DISTANCE",
+    "FRONT_IR",
     "IR_MAX_RANGE",
     "IR_SENSORS",
+    "LEFT_IR",
     "LEGS",
     "OBSTACLES",
     "OBSTACLE_PERCEPTION",
+    "RIGHT_IR",
     "VIRTUAL_IR",
     "WORLD_MODEL_PERCEPTION",
     "HermesEnv",
@@ -89,11 +94,14 @@ ANGLE = 1
 WORLD_MODEL_PERCEPTION = slice(0, 2)
 IR_SENSORS = slice(2, 8)
 VIRTUAL_IR = slice(8, 11)
-OBSTACLE_PERCEPTION = (DISTANCE, ANGLE, 8, 9, 10)
+LEFT_IR, FRONT_IR, RIGHT_IR = 8, 9, 10
+OBSTACLE_PERCEPTION = (DISTANCE, ANGLE, LEFT_IR, FRONT_IR, RIGHT_IR)
 #: Obstacle geoms of ``hermes.xml`` (``HermesEnv(obstacles=False)`` removes them).
 OBSTACLES = ("obstacle_0", "obstacle_1", "obstacle_2")
 #: :func:`obstacle_satisfaction` is cut below this virtual IR reading (0.15 m).
 CLEARANCE = 0.3
+#: The readings :func:`obstacle_satisfaction`'s clearance can look at.
+CLEARANCE_SENSORS = OneOf(("front", "nearest"))
 
 LEGS = ("fl", "ml", "rl", "fr", "mr", "rr")
 IR_MAX_RANGE = 0.5
@@ -144,41 +152,57 @@ def satisfaction(obs: ArrayLike) -> ArrayLike:
     return (1 - obs[..., DISTANCE]) * (0.5 + 0.5 * facing)
 
 
-def obstacle_satisfaction(obs: ArrayLike, reached: float | None = None) -> ArrayLike:
-    """:func:`satisfaction` times the clearance: the nearest virtual IR reading over
+def obstacle_satisfaction(obs: ArrayLike, reached: float | None = None, clearance: str = "front") -> ArrayLike:
+    """:func:`satisfaction` times the clearance: a virtual IR reading over
     :data:`CLEARANCE`, at most 1, so it falls linearly to 0 from 0.15 m to touching.
     ``obs`` has shape (..., 11); numpy arrays or tensors (the result is a numpy array
     with ``reached``).
+
+    ``clearance`` (:data:`CLEARANCE_SENSORS`): which reading, ``"front"`` (the default) the
+    front virtual IR sensor's, what the robot walks into, so that arriving beside a wall or
+    a box is not punished; ``"nearest"`` the nearest of the three (left, front, right).
 
     ``reached``: a distance reading at or below which the satisfaction is 1, the objective
     reached (:attr:`HermesEnv.reach_radius` over :attr:`HermesEnv.max_distance`, 0.2 /
     3.394 = 0.0589 in the default arena); None (the default): no step at the objective,
     where :func:`satisfaction` reaches 0.94 at the reach radius.
     """
-    nearest = np.minimum(np.minimum(obs[..., 8], obs[..., 9]), obs[..., 10])
-    value = satisfaction(obs) * np.clip(nearest / CLEARANCE, 0.0, 1.0)
+    clearance = CLEARANCE_SENSORS.check("clearance", clearance)
+    if clearance == "front":
+        seen = obs[..., FRONT_IR]
+    else:
+        seen = np.minimum(np.minimum(obs[..., LEFT_IR], obs[..., FRONT_IR]), obs[..., RIGHT_IR])
+    value = satisfaction(obs) * np.clip(seen / CLEARANCE, 0.0, 1.0)
     return value if reached is None else np.where(obs[..., DISTANCE] <= reached, 1.0, value)
 
 
-def hand_controller(observation: np.ndarray) -> np.ndarray:
+def hand_controller(
+    observation: np.ndarray, full_turn: float = np.pi / 4, alert: float = 1.0, side_guard: float = 1.0
+) -> np.ndarray:
     """A reactive rule, no learning: the turn ``[1]`` (float64) for one observation ``[11]``.
 
-    With proximity p = sqrt(1 - IR reading) (0: nothing within range, 1: touching; the
-    square root reacts early), a side's proximity that of its virtual IR sensor (the
-    largest of its front and middle legs'), and front that of the front one (the largest
-    of the two front legs'); it reads nothing but the angle and the virtual IR sensors, so
-    it can also be rolled through a world model of the obstacle task's perception:
+    With proximity p = clip((``alert`` - IR reading) / ``alert``, 0, 1) (0: nothing nearer
+    than ``alert`` of the range, 1: touching), a side's proximity that of its virtual IR
+    sensor (the largest of its front and middle legs'), and front that of the front one
+    (the largest of the two front legs'); it reads nothing but the angle and the virtual
+    IR sensors, so it can also be rolled through a world model of the obstacle task's
+    perception:
 
-    - towards: the objective's angle / 45 degrees, clipped to [-1, 1], times 1 minus the
-      proximity of the side it turns to (no turning into what is beside the robot);
+    - towards: the objective's angle / ``full_turn`` (rad), clipped to [-1, 1], times
+      1 - ``side_guard`` times the proximity of the side it turns to, at least 0 (no
+      turning into what is beside the robot);
     - away: +1 (left) if the right side is the closer one, -1 if the left one is (the
       objective's side on a tie);
     - turn = (1 - front) towards + front away, so what is ahead wins the closer it is.
+
+    The defaults are tuned on training episodes (``benchmarks/hand_controller_tuning.py``;
+    see docs/experiments/mdb_sensing.md).
     """
     angle = 2 * np.pi * float(observation[ANGLE]) - np.pi
-    left, front, right = np.sqrt(1.0 - np.asarray(observation[VIRTUAL_IR], dtype=np.float64))
-    towards = np.clip(angle / (np.pi / 4), -1.0, 1.0)
-    towards *= 1 - (left if towards > 0 else right)
+    readings = np.asarray(observation[VIRTUAL_IR], dtype=np.float64)
+    left, front, right = np.clip((alert - readings) / alert, 0.0, 1.0)
+    towards = np.clip(angle / full_turn, -1.0, 1.0)
+    towards *= max(0.0, 1 - side_guard * (left if towards > 0 else right))
     away = np.sign(right - left) or np.sign(angle) or 1.0
     return np.array([(1 - front) * towards + front * away])
 
@@ -209,7 +233,7 @@ class HermesEnv(RobotEnv):
         reach_radius: float = 0.2,
         terminate_on_collision: bool = True,
         obstacles: bool = True,
-        ir_samples: int = 1,
+        ir_samples: int = 8,
         timestep: float | None = None,
         render_mode: str | None = None,
     ):

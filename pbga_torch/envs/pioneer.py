@@ -97,12 +97,15 @@ def world_model_perception(obs: ArrayLike) -> ArrayLike:
 
 
 def satisfaction(obs: ArrayLike, wall_distance: float = 0.5, side: str = "right") -> np.ndarray:
-    """Wall-following satisfaction in [0, 1], the mean of three terms.
+    """Wall-following satisfaction in [0, 1]: wall (clear + forward) / 2, of three terms.
 
     - wall: 1 - |d - wall_distance| / wall_distance (clipped at 0), with d (m) the
       ``side`` virtual sensor's range;
     - clear: front range (min of front-left, front-right) / (2 wall_distance), at most 1;
     - forward: linear speed as a fraction of the maximum forward speed (0 backward).
+
+    The wall term gates the others: without the followed wall in range nothing satisfies,
+    so driving or spinning in open space earns 0.
 
     ``obs`` is an array of shape (..., 22); ``side`` is "right" or "left".
     """
@@ -113,29 +116,39 @@ def satisfaction(obs: ArrayLike, wall_distance: float = 0.5, side: str = "right"
     wall = np.clip(1 - np.abs(side_range - wall_distance) / wall_distance, 0.0, 1.0)
     clear = np.clip(front_range / (2 * wall_distance), 0.0, 1.0)
     forward = np.clip(2 * obs[..., LINEAR_SPEED] - 1, 0.0, 1.0)
-    return (wall + clear + forward) / 3
+    return wall * (clear + forward) / 2
 
 
-def hand_controller(observation: np.ndarray, wall_distance: float = 0.5, side: str = "right") -> np.ndarray:
+def hand_controller(
+    observation: np.ndarray,
+    wall_distance: float = 0.5,
+    side: str = "right",
+    gain: float = 2.0,
+    search: float = 2.0,
+    brake: float = 2.0,
+) -> np.ndarray:
     """A reactive wall follower, no learning: the action (linear, angular) ``[2]`` (float64)
     for one observation ``[22]``, keeping the ``side`` wall at ``wall_distance`` m.
 
     - follow: steer to bring the side virtual sensor's range d (m) to ``wall_distance``,
-      clip(2 (d - wall_distance) / wall_distance, -1, 1) of the angular speed that turns
-      towards the wall (away from it when negative); 0 while d > 2 wall_distance (no wall
-      to follow yet: drive straight until one is met);
+      clip(``gain`` (d - wall_distance) / wall_distance, -1, 1) of the angular speed that
+      turns towards the wall (away from it when negative); 0 while d > ``search``
+      wall_distance (no wall to follow yet: drive straight until one is met);
     - blocked: 0 while the front range (min of front-left, front-right) is at least
-      2 wall_distance, rising linearly to 1 at wall_distance / 2;
+      ``brake`` wall_distance, rising linearly to 1 at wall_distance / 2;
     - linear = 1 - blocked and angular = (1 - blocked) follow + blocked (away from the
       wall), so the robot slows down and turns in place when the front closes in.
+
+    The defaults are tuned on training episodes (``benchmarks/hand_controller_tuning.py``;
+    see docs/experiments/mdb_sensing.md).
     """
     side = SIDES.check("side", side)
     obs = np.asarray(observation, dtype=np.float64)
     towards_wall = -1.0 if side == "right" else 1.0  # the sign of an angular speed that turns to the wall
     wall = obs[RIGHT if side == "right" else LEFT] * SONAR_MAX_RANGE
     front = min(obs[FRONT_LEFT], obs[FRONT_RIGHT]) * SONAR_MAX_RANGE
-    follow = 0.0 if wall > 2 * wall_distance else np.clip(2 * (wall - wall_distance) / wall_distance, -1.0, 1.0)
-    blocked = np.clip((2 * wall_distance - front) / (1.5 * wall_distance), 0.0, 1.0)
+    follow = 0.0 if wall > search * wall_distance else np.clip(gain * (wall - wall_distance) / wall_distance, -1.0, 1.0)
+    blocked = np.clip((brake * wall_distance - front) / ((brake - 0.5) * wall_distance), 0.0, 1.0)
     return np.array([1 - blocked, towards_wall * ((1 - blocked) * follow - blocked)])
 
 

@@ -145,16 +145,34 @@ def test_without_obstacles_the_arena_is_open():
         HermesEnv(obstacles="no")
 
 
-def test_obstacle_satisfaction_falls_to_zero_near_an_obstacle():
+def test_obstacle_satisfaction_falls_to_zero_as_the_robot_walks_into_an_obstacle():
     clear = np.array([0.0, 0.5] + [1.0] * 9)
     close = clear.copy()
-    close[9] = hermes.CLEARANCE / 2
+    close[hermes.FRONT_IR] = hermes.CLEARANCE / 2
     touching = clear.copy()
-    touching[8] = 0.0
+    touching[hermes.FRONT_IR] = 0.0
     values = hermes.obstacle_satisfaction(np.stack([clear, close, touching]))
     np.testing.assert_allclose(values, [1.0, 0.5, 0.0])
     far = np.array([0.5, 0.5] + [1.0] * 9)
     assert hermes.obstacle_satisfaction(far) == pytest.approx(hermes.satisfaction(far))
+
+
+def test_obstacle_satisfaction_does_not_punish_arriving_beside_a_wall():
+    beside = np.array([0.0, 0.5] + [1.0] * 9)
+    beside[[hermes.LEFT_IR, hermes.RIGHT_IR]] = 0.0  # touching on both sides, clear ahead
+    assert hermes.obstacle_satisfaction(beside) == 1.0
+    assert hermes.obstacle_satisfaction(beside, clearance="front") == 1.0
+    # the nearest of the three, as before
+    assert hermes.obstacle_satisfaction(beside, clearance="nearest") == 0.0
+    half = beside.copy()
+    half[[hermes.LEFT_IR, hermes.RIGHT_IR]] = hermes.CLEARANCE / 2
+    assert hermes.obstacle_satisfaction(half, clearance="nearest") == pytest.approx(0.5)
+    with pytest.raises(ValueError, match="clearance"):
+        hermes.obstacle_satisfaction(beside, clearance="left")
+
+
+def test_held_readings_are_the_default():
+    assert HermesEnv().ir_samples == 8
 
 
 def test_obstacle_satisfaction_is_one_at_the_objective_when_asked():
@@ -260,16 +278,29 @@ def test_hand_controller_turns_to_the_objective_and_away_from_obstacles():
     assert all(-1.0 <= hermes.hand_controller(obs)[0] <= 1.0 for obs in random)
 
 
-def test_hand_controller_reads_the_legs_through_the_virtual_ir_sensors():
+@pytest.mark.parametrize(
+    "constants",
+    [
+        {},
+        {"full_turn": np.pi / 4, "alert": 1.0, "side_guard": 1.0},
+        {"full_turn": 1.2, "alert": 0.6, "side_guard": 1.5},
+    ],
+)
+def test_hand_controller_reads_the_legs_through_the_virtual_ir_sensors(constants):
     """The rule on the six legs' proximities (a side: the nearer of its front and middle
-    legs; front: the nearer front leg) is the rule on the virtual sensors, exactly."""
+    legs; front: the nearer front leg), linear in the reading below ``alert``, is the rule
+    on the virtual sensors, exactly."""
+    full_turn, alert, side_guard = (
+        constants.get(name, default)
+        for name, default in (("full_turn", np.pi / 4), ("alert", 1.0), ("side_guard", 1.0))
+    )
 
     def on_the_legs(obs: np.ndarray) -> float:
         angle = 2 * np.pi * float(obs[hermes.ANGLE]) - np.pi
-        fl, ml, _, fr, mr, _ = np.sqrt(1.0 - obs[hermes.IR_SENSORS].astype(np.float64))
+        fl, ml, _, fr, mr, _ = np.clip((alert - obs[hermes.IR_SENSORS].astype(np.float64)) / alert, 0.0, 1.0)
         left, right, front = max(fl, ml), max(fr, mr), max(fl, fr)
-        towards = np.clip(angle / (np.pi / 4), -1.0, 1.0)
-        towards *= 1 - (left if towards > 0 else right)
+        towards = np.clip(angle / full_turn, -1.0, 1.0)
+        towards *= max(0.0, 1 - side_guard * (left if towards > 0 else right))
         away = np.sign(right - left) or np.sign(angle) or 1.0
         return (1 - front) * towards + front * away
 
@@ -277,10 +308,19 @@ def test_hand_controller_reads_the_legs_through_the_virtual_ir_sensors():
     for _ in range(500):
         legs = dict(zip(hermes.LEGS, np.where(rng.random(6) < 0.5, 1.0, rng.random(6))))
         obs = observation(rng.uniform(-np.pi, np.pi), legs)
-        assert hermes.hand_controller(obs)[0] == on_the_legs(obs)
+        assert hermes.hand_controller(obs, **constants)[0] == pytest.approx(on_the_legs(obs), abs=1e-12)
     blind = observation(0.2, {"fl": 0.3})
     blind[hermes.VIRTUAL_IR] = 1.0  # the legs alone do not steer it
-    assert hermes.hand_controller(blind)[0] == turn(0.2)
+    assert hermes.hand_controller(blind, **constants)[0] == hermes.hand_controller(observation(0.2), **constants)[0]
+
+
+def test_hand_controller_proximity_is_linear_in_the_reading():
+    ahead = observation(0.0)
+    ahead[hermes.VIRTUAL_IR] = [1.0, 0.5, 1.0]  # half the range ahead, nothing beside
+    # proximity ahead 0.5 (linear; the square root would be 0.71): half away, to the left
+    assert hermes.hand_controller(ahead, alert=1.0)[0] == pytest.approx(1.0 * 0.5)
+    assert hermes.hand_controller(ahead, alert=0.5)[0] == 0.0  # nothing nearer than alert
+    assert hermes.hand_controller(ahead, alert=0.8)[0] == pytest.approx(0.3 / 0.8)
 
 
 @pytest.mark.parametrize(

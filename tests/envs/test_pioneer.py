@@ -5,6 +5,7 @@ import pbga_torch.envs  # noqa: F401  (registers the environments)
 from pbga_torch.envs import pioneer
 from pbga_torch.envs.mujoco_model import rangefinder_distances
 from pbga_torch.envs.pioneer import PioneerEnv
+from pbga_torch.mdb import MDBConfig
 
 OPEN_POSE = (-1.5, -1.0, 0.0)  # facing +x with 3.7 m of free floor ahead
 
@@ -117,14 +118,52 @@ def test_satisfaction():
     assert pioneer.satisfaction(ideal, wall_distance=0.5, side="right") == pytest.approx(1.0)
     stopped = ideal.copy()
     stopped[pioneer.LINEAR_SPEED] = 0.5
-    assert pioneer.satisfaction(stopped) == pytest.approx(2 / 3)
-    assert pioneer.satisfaction(ideal, side="left") == pytest.approx(2 / 3)
+    assert pioneer.satisfaction(stopped) == pytest.approx(1 / 2)
+    assert pioneer.satisfaction(ideal, side="left") == 0.0  # no wall on the left
+    drifting = ideal.copy()
+    drifting[pioneer.RIGHT] = 0.75 / pioneer.SONAR_MAX_RANGE  # the wall term at 1/2
+    assert pioneer.satisfaction(drifting) == pytest.approx(1 / 2)
     env = PioneerEnv(wall_distance=0.5, follow_side="right")
     assert env.satisfaction(ideal) == pytest.approx(1.0)
     values = pioneer.satisfaction(np.random.default_rng(0).uniform(0, 1, (100, 22)))
     assert values.shape == (100,) and np.all((values >= 0) & (values <= 1))
     with pytest.raises(ValueError, match="side"):
         pioneer.satisfaction(ideal, side="up")
+
+
+def test_no_satisfaction_without_the_followed_wall_in_range():
+    """Clear ahead and full speed forward in open space earns nothing."""
+    open_space = np.full(22, 1.0)
+    assert pioneer.satisfaction(open_space) == 0.0
+    open_space[pioneer.RIGHT] = 1.0 / pioneer.SONAR_MAX_RANGE  # twice the wall distance
+    assert pioneer.satisfaction(open_space) == 0.0
+
+
+def horizon_score(env: PioneerEnv, policy, seed: int, steps: int) -> float:
+    """Mean satisfaction of ``steps`` steps of ``policy`` from ``reset(seed=seed)``, a
+    collision scoring 0 for the steps left."""
+    obs, _ = env.reset(seed=seed)
+    total = 0.0
+    for _ in range(steps):
+        obs, reward, terminated, _, info = env.step(policy(obs))
+        if info["collision"]:
+            break
+        total += reward
+        if terminated:
+            break
+    return total / steps
+
+
+def test_at_the_mdb_horizon_the_wall_follower_scores_above_spinning():
+    """In the simulator, over the MDB's rollout horizon from the evaluation's kind of
+    start poses, following the wall beats a constant full-speed turn either way."""
+    env = PioneerEnv()
+    horizon, starts = MDBConfig().horizon, range(20)
+    follower = np.mean([horizon_score(env, pioneer.hand_controller, k, horizon) for k in starts])
+    for turn in (-1.0, 1.0):
+        spin = np.array([1.0, turn])  # full speed ahead, full turn
+        spinning = np.mean([horizon_score(env, lambda obs, spin=spin: spin, k, horizon) for k in starts])
+        assert follower > spinning + 0.05, (follower, turn, spinning)
 
 
 def ranges(left: float = 3.0, front: float = 3.0, right: float = 3.0) -> np.ndarray:

@@ -26,7 +26,7 @@ def test_predicted_satisfaction_reads_the_action_back_where_the_body_says():
     perception = torch.tensor([[0.2, 0.9, 0.9, 1 / 6]])
     forward = body.predicted_satisfaction(perception, torch.tensor([[1.0, 0.5]]), 22)
     still = body.predicted_satisfaction(perception, torch.tensor([[0.5, 0.5]]), 22)
-    assert float(forward - still) == pytest.approx(1 / 3, abs=1e-6)
+    assert float(forward - still) == pytest.approx(1 / 2, abs=1e-6)
 
 
 def test_circular_perceptions_continue_across_the_wrap():
