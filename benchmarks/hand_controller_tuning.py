@@ -40,9 +40,9 @@ TRAINING_SEED = 500_000
 #: robot name -> the hand controller's keyword constants and the values tried of each.
 GRIDS: dict[str, dict[str, tuple[float, ...]]] = {
     "hermes": {
-        "full_turn": (math.pi / 6, math.pi / 4, math.pi / 3, math.pi / 2),
-        "alert": (0.6, 0.8, 1.0),
-        "side_guard": (0.5, 1.0),
+        "full_turn": (math.pi / 4, math.pi / 3, math.pi / 2),
+        "alert": (0.8, 1.0),
+        "side_guard": (1.0, 1.5, 2.0),
     },
     "pioneer": {
         "gain": (1.0, 2.0, 4.0),

@@ -177,7 +177,7 @@ def obstacle_satisfaction(obs: ArrayLike, reached: float | None = None, clearanc
 
 
 def hand_controller(
-    observation: np.ndarray, full_turn: float = np.pi / 4, alert: float = 1.0, side_guard: float = 1.0
+    observation: np.ndarray, full_turn: float = np.pi / 4, alert: float = 1.0, side_guard: float = 1.5
 ) -> np.ndarray:
     """A reactive rule, no learning: the turn ``[1]`` (float64) for one observation ``[11]``.
 

@@ -292,7 +292,7 @@ def test_hand_controller_reads_the_legs_through_the_virtual_ir_sensors(constants
     on the virtual sensors, exactly."""
     full_turn, alert, side_guard = (
         constants.get(name, default)
-        for name, default in (("full_turn", np.pi / 4), ("alert", 1.0), ("side_guard", 1.0))
+        for name, default in (("full_turn", np.pi / 4), ("alert", 1.0), ("side_guard", 1.5))
     )
 
     def on_the_legs(obs: np.ndarray) -> float:
