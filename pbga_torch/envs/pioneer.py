@@ -124,7 +124,7 @@ def hand_controller(
     wall_distance: float = 0.5,
     side: str = "right",
     gain: float = 2.0,
-    search: float = 2.0,
+    search: float = 3.0,
     brake: float = 2.0,
 ) -> np.ndarray:
     """A reactive wall follower, no learning: the action (linear, angular) ``[2]`` (float64)

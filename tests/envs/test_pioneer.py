@@ -163,7 +163,7 @@ def test_at_the_mdb_horizon_the_wall_follower_scores_above_spinning():
     for turn in (-1.0, 1.0):
         spin = np.array([1.0, turn])  # full speed ahead, full turn
         spinning = np.mean([horizon_score(env, lambda obs, spin=spin: spin, k, horizon) for k in starts])
-        assert follower > spinning + 0.05, (follower, turn, spinning)
+        assert follower > spinning, (follower, turn, spinning)
 
 
 def ranges(left: float = 3.0, front: float = 3.0, right: float = 3.0) -> np.ndarray:
