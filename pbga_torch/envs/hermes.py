@@ -195,9 +195,13 @@ def hand_controller(
       objective's side on a tie);
     - turn = (1 - front) towards + front away, so what is ahead wins the closer it is.
 
-    The defaults are tuned on training episodes (``benchmarks/hand_controller_tuning.py``;
+    ``full_turn`` lies in (0, pi], ``alert`` in (0, 1], ``side_guard`` >= 0 (a ValueError
+    names the one that does not). The defaults are tuned on training episodes (``benchmarks/hand_controller_tuning.py``;
     see docs/experiments/mdb_sensing.md).
     """
+    full_turn = Real(0.0, np.pi, low_open=True).check("full_turn", full_turn)
+    alert = Real(0.0, 1.0, low_open=True).check("alert", alert)
+    side_guard = Real(0.0).check("side_guard", side_guard)
     angle = 2 * np.pi * float(observation[ANGLE]) - np.pi
     readings = np.asarray(observation[VIRTUAL_IR], dtype=np.float64)
     left, front, right = np.clip((alert - readings) / alert, 0.0, 1.0)

@@ -41,7 +41,7 @@ import gymnasium as gym
 import numpy as np
 from numpy.typing import ArrayLike
 
-from pbga_torch.core.checks import Flag, OneOf, Real
+from pbga_torch.core.checks import POSITIVE, Flag, OneOf, Real
 from pbga_torch.envs.mujoco_model import RobotEnv, rangefinder_distances, unit_interval
 
 __all__ = [
@@ -139,10 +139,14 @@ def hand_controller(
     - linear = 1 - blocked and angular = (1 - blocked) follow + blocked (away from the
       wall), so the robot slows down and turns in place when the front closes in.
 
-    The defaults are tuned on training episodes (``benchmarks/hand_controller_tuning.py``;
+    ``gain`` and ``search`` are > 0, ``brake`` > 0.5 (a ValueError names the one that is
+    not). The defaults are tuned on training episodes (``benchmarks/hand_controller_tuning.py``;
     see docs/experiments/mdb_sensing.md).
     """
     side = SIDES.check("side", side)
+    gain = POSITIVE.check("gain", gain)
+    search = POSITIVE.check("search", search)
+    brake = Real(0.5, low_open=True).check("brake", brake)
     obs = np.asarray(observation, dtype=np.float64)
     towards_wall = -1.0 if side == "right" else 1.0  # the sign of an angular speed that turns to the wall
     wall = obs[RIGHT if side == "right" else LEFT] * SONAR_MAX_RANGE

@@ -314,6 +314,15 @@ def test_hand_controller_reads_the_legs_through_the_virtual_ir_sensors(constants
     assert hermes.hand_controller(blind, **constants)[0] == hermes.hand_controller(observation(0.2), **constants)[0]
 
 
+@pytest.mark.parametrize(
+    "constants, name",
+    [({"full_turn": 0.0}, "full_turn"), ({"alert": 1.5}, "alert"), ({"side_guard": -1.0}, "side_guard")],
+)
+def test_hand_controller_refuses_bad_constants_by_name(constants, name):
+    with pytest.raises(ValueError, match=name):
+        hermes.hand_controller(observation(), **constants)
+
+
 def test_hand_controller_proximity_is_linear_in_the_reading():
     ahead = observation(0.0)
     ahead[hermes.VIRTUAL_IR] = [1.0, 0.5, 1.0]  # half the range ahead, nothing beside

@@ -189,6 +189,9 @@ def test_hand_controller_follows_the_wall_and_turns_away_from_what_is_ahead():
     assert all(np.all(np.abs(control(obs)) <= 1.0) for obs in random)
     with pytest.raises(ValueError, match="side"):
         control(ranges(), side="up")
+    for constants, name in (({"gain": 0.0}, "gain"), ({"search": -1.0}, "search"), ({"brake": 0.5}, "brake")):
+        with pytest.raises(ValueError, match=name):
+            control(ranges(), **constants)
 
 
 @pytest.mark.parametrize(
