@@ -32,7 +32,9 @@ success_share: null
 # The angle wraps around (0 and 1 are both straight behind).
 circular: pbga_torch.envs.hermes.ANGLE
 # Baselines on the same evaluation episodes: walking straight, and a hand-written
-# controller that turns towards the objective and away from what the IR sensors see.
+# controller that turns towards the objective and away from what the IR sensors see (its
+# constants full_turn, alert and side_guard tuned on training episodes,
+# benchmarks/hand_controller_tuning.py; e.g. `+robot.hand_controller.side_guard=1`).
 straight: [0.0]
 hand_controller:
   _target_: pbga_torch.envs.hermes.hand_controller

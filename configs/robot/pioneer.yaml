@@ -12,7 +12,8 @@ perception: pbga_torch.envs.pioneer.WORLD_MODEL_PERCEPTION
 perception_names: [left, front_left, front_right, right]
 # The measured speeds read the commanded (linear, angular) action back.
 action_feedback: pbga_torch.envs.pioneer.SPEEDS
-# Satisfaction: the wall at wall_distance on follow_side, the front clear, moving forward.
+# Satisfaction: wall x (clear + forward) / 2: the wall at wall_distance on follow_side gates
+# the front clear and moving forward, so nothing satisfies without the followed wall in range.
 satisfaction:
   _target_: pbga_torch.envs.pioneer.satisfaction
   _partial_: true
@@ -23,7 +24,8 @@ success: wall_in_range
 success_share: 0.75
 circular: null
 # Baselines on the same evaluation episodes: full speed ahead without turning, and a
-# hand-written wall follower.
+# hand-written wall follower (its constants gain, search and brake tuned on training
+# episodes, benchmarks/hand_controller_tuning.py; e.g. `+robot.hand_controller.search=2`).
 straight: [1.0, 0.0]
 hand_controller:
   _target_: pbga_torch.envs.pioneer.hand_controller
