@@ -27,6 +27,9 @@ success: reached
 success_share: null
 # The angle wraps around (0 and 1 are both straight behind).
 circular: pbga_torch.envs.hermes.ANGLE
+# The virtual IR entries read near obstacles and walls low: the strategies' rollouts start
+# from such perceptions more often (mdb.near_starts).
+proximity: pbga_torch.envs.hermes.VIRTUAL_IR
 # Baselines on the same evaluation episodes: walking straight, and a hand-written
 # controller that turns towards the objective and away from what the IR sensors see.
 straight: [0.0]

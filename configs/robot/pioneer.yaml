@@ -22,6 +22,9 @@ satisfaction:
 success: wall_in_range
 success_share: 0.75
 circular: null
+# The virtual sensors read near walls low: the strategies' rollouts start from such
+# perceptions more often (mdb.near_starts).
+proximity: pbga_torch.envs.pioneer.VIRTUAL_SENSORS
 # Baselines on the same evaluation episodes: full speed ahead without turning, and a
 # hand-written wall follower.
 straight: [1.0, 0.0]

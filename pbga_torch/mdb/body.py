@@ -47,6 +47,10 @@ class Body:
             collision (Pioneer keeping the followed wall in range).
         circular: perception indices whose values wrap around, 0 meeting 1 (Hermes's
             angle to the objective).
+        proximity: perception indices of range readings, low when something is near
+            (Hermes's IR entries, Pioneer's virtual sensors): the start perceptions of
+            the strategies' rollouts oversample those near something
+            (``MDBConfig.near_starts``).
     """
 
     perception: tuple[int, ...]
@@ -56,9 +60,10 @@ class Body:
     success: str | None = None
     circular: tuple[int, ...] = ()
     success_share: float | None = None
+    proximity: tuple[int, ...] = ()
 
     def __post_init__(self) -> None:
-        for name in ("perception", "action_feedback", "circular"):
+        for name in ("perception", "action_feedback", "circular", "proximity"):
             object.__setattr__(self, name, tuple(getattr(self, name)))
         if self.action_feedback and len(self.action_feedback) != self.n_actions:
             raise ValueError(
@@ -67,10 +72,11 @@ class Body:
             )
         if self.success_share is not None:
             Real(0.0, 1.0, low_open=True).check("Body.success_share", self.success_share)
-        if not set(self.circular) <= set(self.perception):
-            raise ValueError(
-                f"Body.circular must be perception indices {list(self.perception)}, got {list(self.circular)}"
-            )
+        for name in ("circular", "proximity"):
+            if not set(getattr(self, name)) <= set(self.perception):
+                raise ValueError(
+                    f"Body.{name} must be perception indices {list(self.perception)}, got {list(getattr(self, name))}"
+                )
 
     def continued(self, perception: np.ndarray, next_perception: np.ndarray) -> np.ndarray:
         """``next_perception`` ``[n_p]`` with each circular entry moved on from ``perception``
@@ -86,6 +92,11 @@ class Body:
     @property
     def n_perceptions(self) -> int:
         return len(self.perception)
+
+    @property
+    def arrives(self) -> bool:
+        """The task's success is an event that ends an episode (reaching the objective)."""
+        return self.success is not None and self.success_share is None
 
     def predicted_satisfaction(self, perception: torch.Tensor, unit_action: torch.Tensor, obs_dim: int) -> torch.Tensor:
         """Satisfaction of the observations that predicted perceptions stand for.
@@ -167,11 +178,17 @@ class Robot:
         env: a gymnasium environment with actions in [-1, 1] and observations in [0, 1].
         body: what the brain knows of it.
         seed: seed of the first reset; later resets continue the environment's generator.
+        episode_steps: reset the environment after this many steps of one episode, the
+            last one's transition marked as an episode end (None: only when the
+            environment ends it).
     """
 
-    def __init__(self, env: gym.Env, body: Body, seed: int) -> None:
+    def __init__(self, env: gym.Env, body: Body, seed: int, episode_steps: int | None = None) -> None:
         self.env = env
         self.body = body
+        self.episode_steps = episode_steps
+        #: steps of the current episode
+        self.steps = 0
         self.observation, _ = env.reset(seed=seed)
         #: simulated seconds per interaction period
         self.period = float(env.unwrapped.period)
@@ -180,12 +197,15 @@ class Robot:
         """The current observation and the environment's state (its ``get_state()``,
         as :class:`~pbga_torch.envs.mujoco_model.RobotEnv` has), to resume exactly; as
         plain data: numpy arrays as tensors of the same dtype, numpy scalars as numbers."""
-        return arrays_to_tensors({"observation": self.observation.copy(), "env": self.env.unwrapped.get_state()})
+        return arrays_to_tensors(
+            {"observation": self.observation.copy(), "env": self.env.unwrapped.get_state(), "steps": self.steps}
+        )
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         state = tensors_to_arrays(state)
         self.env.unwrapped.set_state(state["env"])
         self.observation = np.array(state["observation"])
+        self.steps = int(state["steps"])
 
     @property
     def perception(self) -> np.ndarray:
@@ -205,6 +225,7 @@ class Robot:
         reading = None if fault is not None else bad_reading(observation, self.env.observation_space)
         if fault is not None or reading is not None:
             self.observation, _ = self.env.reset()
+            self.steps = 0
             return Transition(
                 perception,
                 unit_action,
@@ -220,14 +241,17 @@ class Robot:
         satisfaction = 0.0 if collision else float(np.asarray(self.body.satisfaction(observation)))
         success = bool(info.get(self.body.success, False)) if self.body.success else False
         self.observation = observation
-        if terminated or truncated:
+        self.steps += 1
+        ended = terminated or truncated or self.steps == self.episode_steps
+        if ended:
             self.observation, _ = self.env.reset()
+            self.steps = 0
         return Transition(
             perception,
             unit_action,
             observation[list(self.body.perception)],
             satisfaction,
-            terminated or truncated,
+            ended,
             success,
             collision=collision,
             position=info.get("position"),

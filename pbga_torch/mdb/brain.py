@@ -14,6 +14,12 @@ one becomes the current strategy. A strategy has one score, so the strategies ar
 in one process (``PBGAConfig.selection="single_objective"``), not per action. Populations
 persist across iterations.
 
+With ``MDBConfig.events``, event models (:mod:`~pbga_torch.mdb.events`), evolved on
+their own event memories, foresee the contacts and arrivals that end an evaluation episode,
+and the strategies are scored by their expected score over such an episode; with
+``scored_world_models`` > 1 they are scored through several world models of the population
+(:mod:`~pbga_torch.mdb.ensemble`), pessimistically.
+
 A strategy is :class:`~pbga_torch.mdb.strategy.Strategy`; the fitness functions of the
 world models and the strategies are :mod:`~pbga_torch.mdb.fitness`'s; what an iteration
 returns is :class:`~pbga_torch.mdb.iteration.Iteration`.
@@ -37,8 +43,18 @@ from pbga_torch.core.memory import ShortTermMemory
 from pbga_torch.core.world_model import ChangeModel, WorldModel, change_targets, changed
 from pbga_torch.mdb.body import Body, Robot, Transition
 from pbga_torch.mdb.config import MDBConfig, Scorer
-from pbga_torch.mdb.fitness import multi_step_fitness, rollout_satisfaction, step_score, strategy_fitness
+from pbga_torch.mdb.ensemble import ranked_world_models
+from pbga_torch.mdb.events import Event, EventMemory, event_fitness
+from pbga_torch.mdb.fitness import (
+    Foresight,
+    Model,
+    multi_step_fitness,
+    rollout_satisfaction,
+    step_score,
+    strategy_fitness,
+)
 from pbga_torch.mdb.iteration import Evolution, Iteration
+from pbga_torch.mdb.starts import start_perceptions
 from pbga_torch.mdb.strategy import Strategy
 
 log = logging.getLogger(__name__)
@@ -82,7 +98,7 @@ class MDB:
         self.body, self.obs_dim, self.config = body, obs_dim, config
         self.device = torch.device(device)
         n_p, n_a = body.n_perceptions, body.n_actions
-        seeds = np.random.SeedSequence(seed).generate_state(4).tolist()
+        seeds = np.random.SeedSequence(seed).generate_state(4 + len(Event)).tolist()
         self.world_models = PBGA(Architecture(n_p + n_a, config.hidden, n_p), pbga, seeds[0], self.device)
         self.internal_models = PBGA(Architecture(n_p + n_a, config.hidden, 1), pbga, seeds[1], self.device)
         # A strategy has one score, however many actions it expresses: one selection process.
@@ -95,6 +111,16 @@ class MDB:
         self.satisfaction_memory = ShortTermMemory(
             config.memory_capacity, n_p + n_a, 1, config.memory_policy, self.device, dtype
         )
+        #: the events foreseen: a contact, and an arrival where the success is an event
+        self.events = [e for e in Event if config.events and (e == Event.contact or body.arrives)]
+        #: per event, its event models ``(perception, unit action) -> probability [1]``
+        self.event_models = {
+            e: PBGA(Architecture(n_p + n_a, config.hidden, 1), pbga, seeds[4 + k], self.device)
+            for k, e in enumerate(Event)
+            if e in self.events
+        }
+        #: per event, the steps on which it happened and did not
+        self.event_memories = {e: EventMemory(config.event_memory, n_p + n_a, self.device, dtype) for e in self.events}
         self.generator = torch.Generator(self.device).manual_seed(seeds[3])
         #: the current strategy; None until the first strategy evolution
         self.strategy: Strategy | None = None
@@ -121,6 +147,8 @@ class MDB:
             "world_models": self.world_models.state_dict(),
             "internal_models": self.internal_models.state_dict(),
             "strategies": self.strategies.state_dict(),
+            "event_models": {str(e): engine.state_dict() for e, engine in self.event_models.items()},
+            "event_memories": {str(e): memory.state_dict() for e, memory in self.event_memories.items()},
             "memory": self.memory.state_dict(),
             "satisfaction_memory": self.satisfaction_memory.state_dict(),
             "generator": self.generator.get_state(),
@@ -164,6 +192,17 @@ class MDB:
                 engine.load_state_dict(state[name])
             except ValueError as error:
                 raise ValueError(f"the saved {what} do not fit this brain: {error}") from error
+        if set(state["event_models"]) != {str(e) for e in self.events}:
+            raise ValueError(
+                f"the saved event models are of {sorted(state['event_models'])}, this brain foresees "
+                f"{sorted(str(e) for e in self.events)} (mdb.events)"
+            )
+        for event in self.events:
+            self.event_memories[event].load_state_dict(state["event_memories"][str(event)])
+            try:
+                self.event_models[event].load_state_dict(state["event_models"][str(event)])
+            except ValueError as error:
+                raise ValueError(f"the saved {event} models do not fit this brain: {error}") from error
         self.world_models.memory, self.internal_models.memory = self.memory, self.satisfaction_memory
         self.generator.set_state(state["generator"])
         individual = state["strategy"]
@@ -177,8 +216,9 @@ class MDB:
 
     @property
     def exploration(self) -> float:
-        """The chance of a random action now."""
-        return self.config.exploration * self.config.exploration_decay**self.iterations
+        """The chance of a random action now (never below ``exploration_floor``)."""
+        decayed = self.config.exploration * self.config.exploration_decay**self.iterations
+        return max(decayed, self.config.exploration_floor)
 
     def world_model(self) -> WorldModel | ChangeModel:
         """The current world model, ``(perception, unit action) [B, n_p + n_a] -> next
@@ -239,6 +279,9 @@ class MDB:
         if self.config.predict_change:
             following = change_targets(torch.as_tensor(transition.perception), following)
         inputs = torch.as_tensor(np.concatenate([transition.perception, action]))
+        happened = {Event.contact: transition.collision, Event.arrival: transition.success}
+        for event, memory in self.event_memories.items():
+            memory.add(inputs, happened[event])
         self._notice_surprise(inputs, following)
         self.memory.add(inputs, following)
         self.satisfaction_memory.add(
@@ -281,11 +324,14 @@ class MDB:
             self.surprises = []
             self._surprise_basis = None
 
-    def evolve(self) -> Evolution:
+    def evolve(self, current: np.ndarray | None = None) -> Evolution:
         """``generations_per_iteration`` generations of world models and internal models on
-        the memories, then of strategies on the current models; sets :attr:`strategy`."""
+        the memories (and of event models on the event memories that hold steps of both
+        kinds), then of strategies on the current models, ``current`` ``[n_p]`` (the
+        robot's perception) among their start perceptions with ``current_start``; sets
+        :attr:`strategy`."""
         generations = self.config.generations_per_iteration
-        seconds = dict.fromkeys(("world_models", "internal_models", "assembly", "strategies"), 0.0)
+        seconds = dict.fromkeys(("world_models", "internal_models", "event_models", "assembly", "strategies"), 0.0)
         clock = time.perf_counter()
 
         def lap(part: str) -> None:
@@ -301,9 +347,13 @@ class MDB:
                 lap("world_models")
                 internal = self.internal_models.step(self.satisfaction_memory)
                 lap("internal_models")
+                for event, engine in self.event_models.items():
+                    if self.event_memories[event].ready:
+                        engine.step(event_fitness(self.event_memories[event]))
+                lap("event_models")
             model = self.world_model()
             self._surprise_basis, self._current_model = None, model
-            fitness = self.strategy_fitness(model)
+            fitness = self.strategy_fitness(model, current)
             lap("assembly")
             for _ in range(generations):
                 strategy = self.strategies.step(fitness)
@@ -322,24 +372,48 @@ class MDB:
             return self.memory
         return multi_step_fitness(self.memory, self.body.n_perceptions, self.config.world_model_steps)
 
-    def strategy_fitness(self, world_model: WorldModel | ChangeModel) -> FitnessFunction:
+    def strategy_fitness(
+        self, world_model: WorldModel | ChangeModel, current: np.ndarray | None = None
+    ) -> FitnessFunction:
         """The strategies' fitness for this iteration: each candidate is rolled ``horizon``
-        steps through ``world_model`` from the same ``start_perceptions`` remembered
-        perceptions, drawn now; its error, on each action it expresses, is 1 - the mean
-        predicted satisfaction (scored by the internal-model population's current model
-        with ``scorer="internal_model"``; :func:`~pbga_torch.mdb.fitness.strategy_fitness`).
+        steps through ``world_model`` (and the next ``scored_world_models`` - 1 ranked
+        world models, :func:`~pbga_torch.mdb.ensemble.ranked_world_models`) from the same
+        ``start_perceptions``, drawn now (:func:`~pbga_torch.mdb.starts.start_perceptions`,
+        ``current`` ``[n_p]`` among them with ``current_start``); its error, on each action
+        it expresses, is 1 - its pessimistic score: the mean predicted satisfaction
+        (scored by the internal-model population's current model with
+        ``scorer="internal_model"``), or with ``events`` the expected score with the
+        foreseen events (:func:`~pbga_torch.mdb.fitness.strategy_fitness`).
 
         Returns:
             ``fitness(phenotype, output_patterns) -> errors [P, n_actions]``.
         """
-        world = world_model.batched()  # the same function, faster
+        worlds = [world_model.batched()]  # the same function, faster
+        if self.config.scored_world_models > 1:
+            n_p = self.body.n_perceptions
+            for ranked in ranked_world_models(self.world_models, self.config.scored_world_models)[1:]:
+                model = ChangeModel(ranked, list(range(n_p))) if self.config.predict_change else ranked
+                worlds.append(model.batched())
         internal = self.internal_models.world_model().batched() if self.config.scorer == Scorer.internal_model else None
-        remembered = self.memory.inputs[:, : self.body.n_perceptions]
-        picks = torch.randint(
-            len(remembered), (self.config.start_perceptions,), generator=self.generator, device=self.device
+        starts = start_perceptions(
+            self.memory.inputs[:, : self.body.n_perceptions], self.body, self.config, self.generator, current
         )
         score = step_score(self.config.scorer, self.body, self.obs_dim, internal)
-        return strategy_fitness(remembered[picks], self.body.n_actions, world, score, self.config.horizon)
+        return strategy_fitness(
+            starts, self.body.n_actions, worlds, score, self.config.horizon, self.foresight(), self.config.pessimism
+        )
+
+    def foresight(self) -> Foresight | None:
+        """The events the strategies' rollouts count: each foreseen event's current event
+        model, once it has been evolved; None without ``events``."""
+        if not self.config.events:
+            return None
+        models: dict[str, Model] = {}
+        for event, engine in self.event_models.items():
+            if engine.errors is not None:
+                model = engine.world_model()
+                models[str(event)] = model.batched() if isinstance(model, WorldModel) else model
+        return Foresight(self.config.evaluation_steps, **models)
 
     def rollout_satisfaction(
         self,
@@ -373,7 +447,7 @@ class MDB:
             transitions.append(transition)
             attempts += 1
         evolving = time.perf_counter()
-        evolution = self.evolve()
+        evolution = self.evolve(robot.perception)
         end = time.perf_counter()
         self.iterations += 1
         return Iteration(

@@ -75,6 +75,34 @@ class MDBConfig:
             (the evolved internal model).
         exploration: chance of a random action at the first iteration, in [0, 1].
         exploration_decay: factor on that chance after every iteration, in [0, 1].
+        exploration_floor: the chance of a random action never falls below this, in
+            [0, 1] (0: it decays away, as in the paper), so that late iterations still
+            meet states the strategy avoids.
+        events: foresee the events the evaluation counts: event models, evolved like the
+            internal models on event memories that keep the rare steps
+            (:mod:`~pbga_torch.mdb.events`), give each rollout step a probability of a
+            contact (always) and of an arrival (when ``Body.success`` is an event); a
+            strategy is scored by its expected score over an episode of
+            ``evaluation_steps``, as the evaluation scores it
+            (:func:`~pbga_torch.mdb.fitness.expected_score`). False: the mean predicted
+            satisfaction over the horizon, as in the paper.
+        event_memory: steps kept of each kind (on which an event happened, on which it
+            did not) in each event memory (>= 1).
+        scored_world_models: world models a strategy is scored through (>= 1), the k-th
+            taking each output from its k-th best expresser
+            (:func:`~pbga_torch.mdb.ensemble.ranked_world_models`); 1: the best only, as
+            in the paper.
+        pessimism: a strategy's score is the mean of its scores through the
+            ``scored_world_models`` less this many times their standard deviation (>= 0).
+        training_episode_steps: the robot is reset (to a random pose) after this many
+            steps of one training episode (>= 1), so that it meets the walls and
+            obstacles of more places; None: only when the environment ends the episode.
+        near_starts: the share of the start perceptions drawn from the remembered
+            perceptions near something (some ``Body.proximity`` reading below
+            ``near_reading``), while the memory holds any, in [0, 1]; 0: drawn uniformly.
+        near_reading: a ``Body.proximity`` reading below this counts as near, in (0, 1].
+        current_start: the robot's current perception is one of the start perceptions
+            (of the iteration's strategy evolution; :meth:`MDB.evolve`).
         evaluation_every: evaluate the current strategy on fresh episodes after the first
             iteration, every this many iterations and after the last (>= 1).
         evaluation_episodes: episodes per evaluation (>= 1), the same start poses each time
@@ -109,6 +137,15 @@ class MDBConfig:
     scorer: Scorer = setting(Scorer.satisfaction, OneOf(Scorer))
     exploration: float = setting(0.5, PROBABILITY)
     exploration_decay: float = setting(0.98, Real(0.0, 1.0))
+    exploration_floor: float = setting(0.05, PROBABILITY)
+    events: bool = setting(True, Flag())
+    event_memory: int = setting(50, Integer(low=1))
+    scored_world_models: int = setting(3, Integer(low=1))
+    pessimism: float = setting(1.0, Real(0.0))
+    training_episode_steps: int | None = setting(100, Maybe(Integer(low=1)))
+    near_starts: float = setting(0.5, PROBABILITY)
+    near_reading: float = setting(0.3, Real(0.0, 1.0, low_open=True))
+    current_start: bool = setting(True, Flag())
     evaluation_every: int = setting(20, Integer(low=1))
     evaluation_episodes: int = setting(50, Integer(low=1))
     evaluation_steps: int = setting(100, Integer(low=1))

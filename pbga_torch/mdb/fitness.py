@@ -1,11 +1,13 @@
 """The fitness functions the MDB scores its evolutions by, beyond the memory's one-step
 errors: world models over several steps of their own predictions
 (:func:`multi_step_fitness`) and strategies by the satisfaction their rollouts through the
-world model earn (:func:`strategy_fitness`)."""
+world models earn (:func:`strategy_fitness`), the events the evaluation counts included
+(:func:`expected_score`)."""
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 
 import torch
 
@@ -24,6 +26,22 @@ BatchPolicy = Callable[[torch.Tensor], torch.Tensor]
 Model = Callable[[torch.Tensor], torch.Tensor]
 #: ``(predicted perceptions [N, n_p], unit actions [N, n_a]) -> satisfaction [N]``.
 StepScore = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
+
+
+@dataclass(frozen=True)
+class Foresight:
+    """The events a rollout counts as the evaluation does (:mod:`~pbga_torch.mdb.events`).
+
+    Attributes:
+        episode_steps: the steps of the episode a rollout stands for (the evaluation's).
+        contact: ``(perception, unit action) [N, n_p + n_a] -> [N, 1]`` the probability of
+            a collision on that step, or None (none foreseen).
+        arrival: the same for reaching the objective, or None.
+    """
+
+    episode_steps: int
+    contact: Model | None = None
+    arrival: Model | None = None
 
 
 def multi_step_fitness(memory: ShortTermMemory, n_perceptions: int, steps: int) -> ShortTermMemory | FitnessFunction:
@@ -92,12 +110,56 @@ def rollout_satisfaction(
     return total
 
 
+def expected_score(
+    policy: BatchPolicy, starts: torch.Tensor, world_model: Model, score: StepScore, horizon: int, foresight: Foresight
+) -> torch.Tensor:
+    """The mean score per step of an episode of ``foresight.episode_steps`` that
+    ``policy`` is expected to earn from each of ``starts`` ``[N, n_p]``, as the evaluation
+    scores it (:mod:`~pbga_torch.mdb.episodes`), over ``horizon`` steps of
+    ``world_model``; ``[N]``.
+
+    On step t the rollout goes on with the probability it has gone on so far (its
+    survival). A contact there, with probability c, ends it and scores 0 for the rest; an
+    arrival, with probability a (1 - c), ends it and scores that step's satisfaction for
+    the rest (this step included); otherwise the step scores its satisfaction. After the
+    horizon the rollout still going scores its last satisfaction for the rest of the
+    episode, so a foreseen crash costs the whole rest of it.
+    """
+    steps = foresight.episode_steps
+    perception = starts
+    total = torch.zeros(len(starts), dtype=starts.dtype, device=starts.device)
+    survival = torch.ones_like(total)
+    satisfaction = total
+    for t in range(horizon):
+        action = policy(perception)
+        pair = torch.cat([perception, action], 1)
+        predicted = world_model(pair)  # [N, n_p]
+        satisfaction = score(predicted, action)
+        clear = 1.0 if foresight.contact is None else 1.0 - foresight.contact(pair)[:, 0]
+        arrived = 0.0 if foresight.arrival is None else foresight.arrival(pair)[:, 0]
+        rest = steps - t  # this step and those after it
+        total += survival * clear * satisfaction * (arrived * rest + (1.0 - arrived))
+        survival = survival * clear * (1.0 - arrived)
+        perception = predicted
+    total += survival * satisfaction * max(steps - horizon, 0)
+    return total / max(steps, horizon)
+
+
 def strategy_fitness(
-    starts: torch.Tensor, n_actions: int, world_model: Model, score: StepScore, horizon: int
+    starts: torch.Tensor,
+    n_actions: int,
+    world_models: Sequence[Model],
+    score: StepScore,
+    horizon: int,
+    foresight: Foresight | None = None,
+    pessimism: float = 0.0,
 ) -> FitnessFunction:
-    """The strategies' fitness: each candidate is rolled ``horizon`` steps through
-    ``world_model`` from every one of ``starts`` ``[B, n_p]``; its error, on each of the
-    ``n_actions`` actions, is 1 - the mean predicted satisfaction (:func:`rollout_satisfaction`).
+    """The strategies' fitness: each candidate is rolled ``horizon`` steps through each of
+    ``world_models`` from every one of ``starts`` ``[B, n_p]``, and scored there by the
+    mean predicted satisfaction (:func:`rollout_satisfaction`), or with ``foresight`` by
+    its expected score, the events counted (:func:`expected_score`). Its error, on each of
+    the ``n_actions`` actions, is 1 - (the mean of its scores over the models - ``pessimism``
+    times their standard deviation), so that a strategy cannot win on one model's mistake.
 
     Returns:
         ``fitness(phenotype, output_patterns) -> errors [P, n_actions]``.
@@ -113,8 +175,16 @@ def strategy_fitness(
             actions = unit_actions(phenotype(perception.reshape(population, batch, -1)), output_patterns)
             return actions.reshape(population * batch, -1)
 
-        total = rollout_satisfaction(policy, starts.repeat(population, 1), world_model, score, horizon)
-        mean = total.reshape(population, batch).mean(1) / horizon
-        return (1.0 - mean)[:, None].expand(population, n_actions)
+        repeated = starts.repeat(population, 1)
+        scores = []
+        for world_model in world_models:
+            if foresight is None:
+                total = rollout_satisfaction(policy, repeated, world_model, score, horizon) / horizon
+            else:
+                total = expected_score(policy, repeated, world_model, score, horizon, foresight)
+            scores.append(total.reshape(population, batch).mean(1))
+        stacked = torch.stack(scores)  # [M, P]
+        value = stacked.mean(0) - pessimism * stacked.std(0, correction=0)
+        return (1.0 - value)[:, None].expand(population, n_actions)
 
     return fitness

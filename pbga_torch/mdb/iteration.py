@@ -22,8 +22,8 @@ class Evolution:
         predicted_satisfaction: mean satisfaction the current strategy is predicted to reach
             over the horizon.
         model: the assembled world model the strategies were scored on.
-        seconds: wall time of each part: ``"world_models"`` and ``"internal_models"`` (their
-            generations), ``"assembly"`` (of the world model and the strategies' fitness)
+        seconds: wall time of each part: ``"world_models"``, ``"internal_models"`` and
+            ``"event_models"`` (their generations), ``"assembly"`` (of the world model and the strategies' fitness)
             and ``"strategies"`` (their generations, the rollouts included).
     """
 

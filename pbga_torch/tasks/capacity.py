@@ -117,7 +117,8 @@ def engine_bytes(widths: Sequence[int], config: PBGAConfig, samples: int | None)
 
 
 def mdb_parts(mdb: MDBConfig, pbga: PBGAConfig, n_perceptions: int, n_actions: int, obs_dim: int) -> list[Part]:
-    """The parts of an MDB run's memory: its three engines, the strategies' rollouts,
+    """The parts of an MDB run's memory: its three engines (and with ``events`` its two
+    event-model engines, at most), the strategies' rollouts,
     the world models' fitness over several steps (with ``world_model_steps`` > 1) and the
     two short-term memories.
 
@@ -136,6 +137,9 @@ def mdb_parts(mdb: MDBConfig, pbga: PBGAConfig, n_perceptions: int, n_actions: i
         _population("internal-model", internal, pbga, capacity, sizes),
         _population("strategy", strategy, strategies, None, ("mdb.strategy_population", "mdb.hidden")),
     ]
+    if mdb.events:
+        events = (2 * mdb.event_memory, ("pbga.population", "mdb.hidden", "mdb.event_memory"))
+        parts += [_population(f"{event} event-model", internal, pbga, *events) for event in ("contact", "arrival")]
     # Per candidate and start perception: the strategy's activations, the world model's
     # (one module per perception at most), the perception, action and prediction, and the
     # float64 observation that the satisfaction is computed on; beside the next strategy

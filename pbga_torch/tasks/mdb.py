@@ -106,7 +106,7 @@ def _build(
     local_env = robot_config.make_env()
     body = robot_config.body(env)
     brain = MDB(body, int(np.prod(env.observation_space.shape)), settings.mdb, settings.pbga, seed, settings.run.device)
-    robot = Robot(env, body, seed)
+    robot = Robot(env, body, seed, settings.mdb.training_episode_steps)
     policies = baseline_policies(body.n_actions, robot_config.straight, robot_config.hand_controller, seed)
     if robot_config.mirrored_steering:
         policies |= {f"{name}_mirrored": MirroredPolicy(p, STEERING) for name, p in policies.items()}

@@ -39,6 +39,8 @@ class RobotConfig:
             the share of an episode's steps on which it must hold (see
             :class:`~pbga_torch.mdb.Body`).
         circular: dotted path of the perception indices that wrap around, or None.
+        proximity: dotted path of the perception indices of range readings, low when
+            something is near (see :class:`~pbga_torch.mdb.Body`), or None.
         straight: the ``straight`` baseline's action, in [-1, 1] (full speed ahead, no
             turning).
         hand_controller: the ``hand_controller`` baseline, ``observation -> action`` in
@@ -61,6 +63,7 @@ class RobotConfig:
     success: str | None = None
     success_share: float | None = setting(None, Maybe(Real(0.0, 1.0, low_open=True)))
     circular: str | None = None
+    proximity: str | None = None
     hand_controller: Any = None
     mirrored_steering: list[int] = setting(factory=list, rule=Each(Integer(low=1), min_length=0, increasing=True))
 
@@ -88,7 +91,7 @@ class RobotConfig:
         for name in ("satisfaction", "hand_controller"):
             if not callable(getattr(self, name)):
                 raise ValueError(f"RobotConfig.{name} must be a callable, got {getattr(self, name)!r}")
-        for name in ("action_feedback", "circular"):
+        for name in ("action_feedback", "circular", "proximity"):
             if getattr(self, name) is not None:
                 _indices(name, getattr(self, name))
 
@@ -124,6 +127,7 @@ class RobotConfig:
     def body(self, env: gym.Env) -> Body:
         feedback = () if self.action_feedback is None else _indices("action_feedback", self.action_feedback)
         circular = () if self.circular is None else _indices("circular", self.circular)
+        proximity = () if self.proximity is None else _indices("proximity", self.proximity)
         return Body(
             self.perception_indices,
             int(np.prod(env.action_space.shape)),
@@ -132,6 +136,7 @@ class RobotConfig:
             self.success,
             circular,
             self.success_share,
+            proximity,
         )
 
 

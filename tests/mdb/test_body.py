@@ -59,3 +59,21 @@ def test_a_robots_state_is_plain_data_and_resumes_the_episode_exactly():
     check_plain(state)
     second.load_state_dict(state)
     assert np.array_equal(first.step(action).next_perception, second.step(action).next_perception)
+
+
+def test_a_robot_resets_its_training_episodes_after_their_steps():
+    from tests.mdb.test_brain import LINE_BODY, LineRobot
+
+    def away(robot: Robot) -> np.ndarray:  # from the middle, where the line robot's episode ends
+        return np.array([0.0 if robot.perception[0] < 0.5 else 1.0])
+
+    robot = Robot(LineRobot(), LINE_BODY, seed=0, episode_steps=3)
+    ends = [robot.step(away(robot)).episode_end for _ in range(7)]
+    assert ends == [False, False, True, False, False, True, False]
+    unbounded = Robot(LineRobot(), LINE_BODY, seed=0)  # the line robot truncates at 40 steps
+    assert not any(unbounded.step(away(unbounded)).episode_end for _ in range(7))
+
+
+def test_proximity_readings_must_be_perceptions():
+    with pytest.raises(ValueError, match=r"Body\.proximity must be perception indices"):
+        Body((0, 1), 1, hermes.satisfaction, proximity=(5,))

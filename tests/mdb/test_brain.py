@@ -12,6 +12,7 @@ import pbga_torch.envs
 from pbga_torch.core.world_model import ChangeModel
 from pbga_torch.envs import hermes, pioneer
 from pbga_torch.mdb import MDB, Body, MDBConfig, Robot, Transition, evaluate, greedy_policy
+from pbga_torch.mdb.events import Event
 
 
 class LineRobot(gym.Env):
@@ -150,7 +151,7 @@ def test_an_iteration_times_the_parts_of_its_evolution():
     brain, robot = line_brain()
     iteration = brain.iterate(robot)
     seconds = iteration.evolution.seconds
-    assert set(seconds) == {"world_models", "internal_models", "assembly", "strategies"}
+    assert set(seconds) == {"world_models", "internal_models", "event_models", "assembly", "strategies"}
     assert all(s > 0 for s in seconds.values())
     assert sum(seconds.values()) <= iteration.evolution_time <= iteration.wall_time
 
@@ -302,3 +303,35 @@ def test_the_surprises_are_saved_with_the_brain():
         brain.iterate(again)
         restored.iterate(other)
     assert all(torch.equal(a, b) for a, b in zip(restored.surprises, brain.surprises))
+
+
+def test_exploration_never_falls_below_its_floor():
+    brain, robot = line_brain(exploration=0.8, exploration_decay=0.1, exploration_floor=0.25)
+    brain.iterate(robot)
+    brain.iterate(robot)
+    assert brain.exploration == pytest.approx(0.25)
+
+
+def test_the_arrival_is_foreseen_by_event_models_evolved_on_their_event_memory():
+    brain, robot = line_brain(events=True, event_memory=20)
+    assert brain.events == [Event.contact, Event.arrival]
+    while not brain.event_memories[Event.arrival].ready:
+        brain.iterate(robot)
+    brain.iterate(robot)
+    memory = brain.event_memories[Event.arrival]
+    assert brain.event_models[Event.arrival].errors is not None
+    assert (memory.positives[:, 0] - 0.5).abs().max() < 0.05 + 0.08  # reached from within a step of the middle
+    foresight = brain.foresight()
+    # the line robot never collides: no contact model without a contact to learn from
+    assert foresight.arrival is not None and foresight.contact is None
+    assert foresight.episode_steps == brain.config.evaluation_steps
+    restored, _ = line_brain(events=True, event_memory=20)
+    restored.load_state_dict(brain.state_dict())
+    assert torch.equal(restored.event_memories[Event.arrival].positives, memory.positives)
+    assert torch.equal(
+        restored.event_models[Event.arrival].population.genes, brain.event_models[Event.arrival].population.genes
+    )
+    without, _ = line_brain(events=False)
+    assert without.events == [] and without.foresight() is None
+    with pytest.raises(ValueError, match=r"mdb\.events"):
+        without.load_state_dict(brain.state_dict())

@@ -18,6 +18,13 @@ from pbga_torch.mdb import MDBConfig
         ("surprise_threshold", 0.5, "MDBConfig.surprise_threshold must be a number > 1 or null, got 0.5"),
         ("surprise_window", 1, "MDBConfig.surprise_window must be an integer >= 2"),
         ("strategy_population", 2, "MDBConfig.strategy_population must be an integer >= 3"),
+        ("exploration_floor", -0.1, "MDBConfig.exploration_floor must be a probability in [0, 1]"),
+        ("event_memory", 0, "MDBConfig.event_memory must be an integer >= 1"),
+        ("scored_world_models", 0, "MDBConfig.scored_world_models must be an integer >= 1"),
+        ("pessimism", -1.0, "MDBConfig.pessimism must be a number >= 0"),
+        ("training_episode_steps", 0, "MDBConfig.training_episode_steps must be an integer >= 1 or null"),
+        ("near_starts", 2.0, "MDBConfig.near_starts must be a probability in [0, 1]"),
+        ("near_reading", 0.0, "MDBConfig.near_reading must be a number in \\(0, 1]"),
     ],
 )
 def test_config_errors_name_the_setting(setting, value, message):

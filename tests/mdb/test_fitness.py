@@ -6,7 +6,9 @@ import numpy as np
 import torch
 
 from pbga_torch.core.express import Phenotype
+from pbga_torch.core.genome import Architecture, Population
 from pbga_torch.mdb import MDBConfig
+from pbga_torch.mdb.fitness import Foresight, expected_score, strategy_fitness
 from tests.mdb.test_brain import line_brain
 
 
@@ -43,3 +45,35 @@ def test_world_models_can_be_scored_over_several_steps_of_their_own_predictions(
     np.testing.assert_allclose(got[modelled, 0].numpy(), np.array(expected)[modelled], rtol=1e-4)
     brain.iterate(robot)  # and the brain evolves on it
     assert brain.world_models.errors.shape == (len(population), 1)
+
+
+def constant_world(perception: float):
+    return lambda pair: torch.full((len(pair), 1), perception)
+
+
+def test_an_expected_score_counts_a_contact_as_the_rest_of_the_episode_lost():
+    starts = torch.full((3, 1), 0.5)
+    policy = lambda perception: torch.full((len(perception), 1), 0.5)  # noqa: E731
+    score = lambda predicted, action: predicted[:, 0]  # noqa: E731
+    contact = lambda pair: torch.full((len(pair), 1), 0.1)  # noqa: E731
+    got = expected_score(policy, starts, constant_world(0.5), score, 2, Foresight(4, contact=contact))
+    # step 0: 0.9 * 0.5; step 1: 0.81 * 0.5; after the horizon, 2 steps of 0.5 at 0.81
+    torch.testing.assert_close(got, torch.full((3,), (0.45 + 0.405 + 0.81) / 4))
+    certain = lambda pair: torch.ones(len(pair), 1)  # noqa: E731
+    torch.testing.assert_close(
+        expected_score(policy, starts, constant_world(0.5), score, 2, Foresight(4, certain)), torch.zeros(3)
+    )
+    arrived = expected_score(policy, starts, constant_world(0.8), score, 2, Foresight(4, arrival=certain))
+    torch.testing.assert_close(arrived, torch.full((3,), 0.8))  # the first step's satisfaction, for all 4
+
+
+def test_a_strategy_is_scored_by_the_mean_less_a_multiple_of_the_spread_over_the_world_models():
+    population = Population.random(Architecture(1, (2,), 1), 4, torch.Generator().manual_seed(0))
+    score = lambda predicted, action: predicted[:, 0]  # noqa: E731
+    worlds = [constant_world(0.2), constant_world(0.6)]
+    fitness = strategy_fitness(torch.full((2, 1), 0.5), 1, worlds, score, 3, pessimism=2.0)
+    errors = fitness(Phenotype(population), population.output_patterns())
+    # mean 0.4, standard deviation 0.2
+    torch.testing.assert_close(errors, torch.full((4, 1), 1 - (0.4 - 2 * 0.2)))
+    alone = strategy_fitness(torch.full((2, 1), 0.5), 1, worlds[:1], score, 3, pessimism=2.0)
+    torch.testing.assert_close(alone(Phenotype(population), population.output_patterns()), torch.full((4, 1), 0.8))
