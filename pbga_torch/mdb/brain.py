@@ -44,7 +44,7 @@ from pbga_torch.core.world_model import ChangeModel, WorldModel, change_targets,
 from pbga_torch.mdb.body import Body, Robot, Transition
 from pbga_torch.mdb.config import MDBConfig, Scorer
 from pbga_torch.mdb.ensemble import ranked_world_models
-from pbga_torch.mdb.events import Event, EventMemory, event_fitness
+from pbga_torch.mdb.events import Event, EventMemory, calibrated, event_fitness
 from pbga_torch.mdb.fitness import (
     Foresight,
     Model,
@@ -405,14 +405,16 @@ class MDB:
 
     def foresight(self) -> Foresight | None:
         """The events the strategies' rollouts count: each foreseen event's current event
-        model, once it has been evolved; None without ``events``."""
+        model, once it has been evolved, calibrated to the event's odds
+        (:func:`~pbga_torch.mdb.events.calibrated`); None without ``events``."""
         if not self.config.events:
             return None
         models: dict[str, Model] = {}
         for event, engine in self.event_models.items():
             if engine.errors is not None:
                 model = engine.world_model()
-                models[str(event)] = model.batched() if isinstance(model, WorldModel) else model
+                batched = model.batched() if isinstance(model, WorldModel) else model
+                models[str(event)] = calibrated(batched, self.event_memories[event].odds)
         return Foresight(self.config.evaluation_steps, **models)
 
     def rollout_satisfaction(

@@ -7,13 +7,16 @@ not, kept apart so that the rare steps are never evicted by the common ones. An 
 model**, evolved by the PBGA like the world and internal models, maps
 ``(perception, unit action) [B, n_p + n_a]`` to the probability ``[B, 1]`` that the event
 happens on that step (:func:`event_fitness`: its error weighs both kinds of steps alike).
-The strategies' rollouts then count each event as the evaluation does, weighed by its
-probability (:func:`~pbga_torch.mdb.fitness.expected_score`).
+Weighed alike, the two kinds stand as if they were equally common: :func:`calibrated`
+turns the model's output back into a probability at the rate the event has happened
+(:attr:`EventMemory.odds`). The strategies' rollouts then count each event as the
+evaluation does, weighed by its probability (:func:`~pbga_torch.mdb.fitness.expected_score`).
 """
 
 from __future__ import annotations
 
 import enum
+from collections.abc import Callable
 from typing import Any
 
 import torch
@@ -47,10 +50,15 @@ class EventMemory:
         self.positives = torch.empty(0, width, device=device, dtype=dtype)
         #: ``[<= capacity, width]`` the pairs on which it did not
         self.negatives = torch.empty(0, width, device=device, dtype=dtype)
+        #: steps added, and of them those on which the event happened
+        self.steps = 0
+        self.happened = 0
 
     def add(self, pair: torch.Tensor, happened: bool) -> None:
         """Keep ``pair`` ``[width]`` among the positives or the negatives, the oldest of
         that kind forgotten when it is full."""
+        self.steps += 1
+        self.happened += happened
         kept = self.positives if happened else self.negatives
         kept = torch.cat([kept, pair.to(kept)[None]])[-self.capacity :]
         if happened:
@@ -63,8 +71,18 @@ class EventMemory:
         """It holds pairs of both kinds, so an event model can be evolved on it."""
         return len(self.positives) > 0 and len(self.negatives) > 0
 
+    @property
+    def odds(self) -> float:
+        """The odds of the event over all the steps added: happened / did not happen."""
+        return self.happened / max(self.steps - self.happened, 1)
+
     def state_dict(self) -> dict[str, Any]:
-        return {"positives": self.positives.clone(), "negatives": self.negatives.clone()}
+        return {
+            "positives": self.positives.clone(),
+            "negatives": self.negatives.clone(),
+            "steps": self.steps,
+            "happened": self.happened,
+        }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         width = self.positives.shape[1]
@@ -77,6 +95,19 @@ class EventMemory:
                 )
         self.positives = state["positives"].to(self.positives)
         self.negatives = state["negatives"].to(self.negatives)
+        self.steps, self.happened = int(state["steps"]), int(state["happened"])
+
+
+def calibrated(model: Callable[[torch.Tensor], torch.Tensor], odds: float) -> Callable[[torch.Tensor], torch.Tensor]:
+    """``model`` (``[N, width] -> [N, 1]``, evolved by :func:`event_fitness` as if the
+    event happened on half the steps) with its output's odds multiplied by ``odds``, the
+    event's odds over the steps lived: the probability ``[N, 1]`` of the event there."""
+
+    def probability(pair: torch.Tensor) -> torch.Tensor:
+        p = model(pair)
+        return p * odds / (p * odds + 1.0 - p)
+
+    return probability
 
 
 def event_fitness(memory: EventMemory) -> FitnessFunction:

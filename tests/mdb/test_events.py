@@ -7,7 +7,7 @@ import torch
 
 from pbga_torch.core.express import Phenotype
 from pbga_torch.core.genome import Architecture, Population
-from pbga_torch.mdb.events import EventMemory, event_fitness
+from pbga_torch.mdb.events import EventMemory, calibrated, event_fitness
 
 
 def test_the_rare_steps_are_kept_however_many_common_ones_follow():
@@ -53,3 +53,16 @@ def test_an_event_memory_refuses_a_state_of_another_size():
     assert torch.equal(again.positives, memory.positives)
     with pytest.raises(ValueError, match=r"mdb\.event_memory"):
         EventMemory(2, 4, torch.device("cpu"), torch.float32).load_state_dict(state)
+
+
+def test_an_event_models_output_is_calibrated_to_the_events_odds():
+    memory = EventMemory(5, 1, torch.device("cpu"), torch.float32)
+    for k in range(40):
+        memory.add(torch.tensor([k / 40]), happened=k % 10 == 0)
+    assert (memory.steps, memory.happened) == (40, 4)
+    assert memory.odds == pytest.approx(4 / 36)
+    half = calibrated(lambda pair: torch.full((len(pair), 1), 0.5), memory.odds)
+    # a model as unsure as the balanced memory allows says the event's own rate
+    torch.testing.assert_close(half(torch.zeros(3, 1)), torch.full((3, 1), 0.1))
+    sure = calibrated(lambda pair: torch.ones(len(pair), 1), memory.odds)
+    torch.testing.assert_close(sure(torch.zeros(2, 1)), torch.ones(2, 1))
