@@ -108,6 +108,7 @@ nav:
       - Per-output selection: experiments/selection.md
       - A world that changes: experiments/world_change.md
       - The MDB on the robots: experiments/mdb_robots.md
+      - The MDB that foresees: experiments/mdb_foresight.md
       - "The MDB's diagnoses":
           - experiments/mdb_diagnoses.md
           - The oracle: experiments/mdb_oracle.md

@@ -82,10 +82,10 @@ def test_a_run_stopped_at_any_iteration_and_resumed_ends_as_the_uninterrupted_ru
     it evolves): the run finishes that iteration, checkpoints it and stops."""
     real_evolve = MDB.evolve
 
-    def interrupted(brain):
+    def interrupted(brain, current):
         if brain.iterations == stop_at - 1:
             os.kill(os.getpid(), sig)
-        return real_evolve(brain)
+        return real_evolve(brain, current)
 
     monkeypatch.setattr(MDB, "evolve", interrupted)
     with pytest.raises(KeyboardInterrupt, match=f"after iteration {stop_at}"):
@@ -102,10 +102,10 @@ def test_evaluations_under_way_at_a_checkpoint_are_played_again_on_resume(tmp_pa
     monkeypatch.setattr(PendingEvaluation, "done", lambda self: False)
     real_evolve = MDB.evolve
 
-    def interrupted(brain):
+    def interrupted(brain, current):
         if brain.iterations == 4:
             os.kill(os.getpid(), signal.SIGINT)
-        return real_evolve(brain)
+        return real_evolve(brain, current)
 
     monkeypatch.setattr(MDB, "evolve", interrupted)
     with pytest.raises(KeyboardInterrupt, match="after iteration 5"):
@@ -142,10 +142,10 @@ def test_a_robot_whose_steering_is_mirrored_mid_run_resumes_in_the_world_of_its_
     assert digest(intact)["mdb.pt"] != digest(whole)["mdb.pt"]  # the mirrored iterations learnt another world
     real_evolve = MDB.evolve
 
-    def interrupted(brain):
+    def interrupted(brain, current):
         if brain.iterations == 4:
             os.kill(os.getpid(), signal.SIGINT)
-        return real_evolve(brain)
+        return real_evolve(brain, current)
 
     resumed = tmp_path / "resumed"
     resumed.mkdir()
