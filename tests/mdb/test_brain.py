@@ -315,8 +315,10 @@ def test_exploration_never_falls_below_its_floor():
 def test_the_arrival_is_foreseen_by_event_models_evolved_on_their_event_memory():
     brain, robot = line_brain(events=True, event_memory=20)
     assert brain.events == [Event.contact, Event.arrival]
-    while not brain.event_memories[Event.arrival].ready:
+    for _ in range(40):  # the line robot arrives within a few episodes of 40 steps
         brain.iterate(robot)
+        if brain.event_memories[Event.arrival].ready:
+            break
     brain.iterate(robot)
     memory = brain.event_memories[Event.arrival]
     assert brain.event_models[Event.arrival].errors is not None
