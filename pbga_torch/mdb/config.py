@@ -75,6 +75,10 @@ class MDBConfig:
             (the evolved internal model).
         exploration: chance of a random action at the first iteration, in [0, 1].
         exploration_decay: factor on that chance after every iteration, in [0, 1].
+        The settings from ``exploration_floor`` to ``current_start`` default to the
+        paper's loop; ``mdb=foresight`` (``configs/mdb/foresight.yaml``) turns them on
+        together, which was not better on average over the seeds measured (see
+        docs/experiments/mdb_foresight.md).
         exploration_floor: the chance of a random action never falls below this, in
             [0, 1] (0: it decays away, as in the paper), so that late iterations still
             meet states the strategy avoids.
@@ -137,15 +141,15 @@ class MDBConfig:
     scorer: Scorer = setting(Scorer.satisfaction, OneOf(Scorer))
     exploration: float = setting(0.5, PROBABILITY)
     exploration_decay: float = setting(0.98, Real(0.0, 1.0))
-    exploration_floor: float = setting(0.05, PROBABILITY)
-    events: bool = setting(True, Flag())
+    exploration_floor: float = setting(0.0, PROBABILITY)
+    events: bool = setting(False, Flag())
     event_memory: int = setting(50, Integer(low=1))
-    scored_world_models: int = setting(3, Integer(low=1))
-    pessimism: float = setting(1.0, Real(0.0))
-    training_episode_steps: int | None = setting(100, Maybe(Integer(low=1)))
-    near_starts: float = setting(0.5, PROBABILITY)
+    scored_world_models: int = setting(1, Integer(low=1))
+    pessimism: float = setting(0.0, Real(0.0))
+    training_episode_steps: int | None = setting(None, Maybe(Integer(low=1)))
+    near_starts: float = setting(0.0, PROBABILITY)
     near_reading: float = setting(0.3, Real(0.0, 1.0, low_open=True))
-    current_start: bool = setting(True, Flag())
+    current_start: bool = setting(False, Flag())
     evaluation_every: int = setting(20, Integer(low=1))
     evaluation_episodes: int = setting(50, Integer(low=1))
     evaluation_steps: int = setting(100, Integer(low=1))

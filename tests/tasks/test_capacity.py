@@ -82,7 +82,7 @@ def test_the_refusal_gives_the_estimate_what_is_available_and_the_settings_to_lo
     with pytest.raises(ConfigError) as refused:
         task_module(cfg).settings(cfg)
     assert str(refused.value) == (
-        "the run needs about 5.0 TiB of memory, the largest part for the world-model population "
+        "the run needs about 3.4 TiB of memory, the largest part for the world-model population "
         "(1 000 000 000 x 194 genes, float32); 21 GiB are available on cpu; lower pbga.population or mdb.hidden"
     )
 
