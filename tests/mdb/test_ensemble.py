@@ -22,13 +22,13 @@ def test_the_first_ranked_model_is_the_engines_own_and_the_next_ones_take_the_ru
     engine = stepped_engine()
     models = ranked_world_models(engine, 3)
     assert len(models) == 3
-    assert models[0].individuals == engine.world_model().individuals
+    x = torch.rand(5, 2, generator=torch.Generator().manual_seed(0))
+    torch.testing.assert_close(models[0](x), engine.world_model()(x))
     errors = engine.errors.masked_fill(~engine.learned.output_patterns(), float("inf"))
-    for rank, model in enumerate(models):
+    for rank, model in enumerate(models[1:], start=1):
         for network in model.networks:
             for output in network.outputs:
                 assert int(errors[:, output].argsort()[rank]) == network.individual
-    x = torch.rand(5, 2)
     assert not torch.allclose(models[0](x), models[1](x))
 
 
