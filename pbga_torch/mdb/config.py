@@ -31,6 +31,11 @@ class Scorer(enum.StrEnum):
 class MDBConfig:
     """Settings of the Darwinist loop.
 
+    The settings from ``exploration_floor`` to ``current_start`` default to the paper's
+    loop; ``mdb=foresight`` (``configs/mdb/foresight.yaml``) turns them on together, which
+    was not better on average over the seeds measured (see
+    docs/experiments/mdb_foresight.md).
+
     Attributes:
         iterations: iterations of the loop (>= 1).
         steps_per_iteration: actions (interaction periods) per iteration (>= 1).
@@ -75,10 +80,6 @@ class MDBConfig:
             (the evolved internal model).
         exploration: chance of a random action at the first iteration, in [0, 1].
         exploration_decay: factor on that chance after every iteration, in [0, 1].
-        The settings from ``exploration_floor`` to ``current_start`` default to the
-        paper's loop; ``mdb=foresight`` (``configs/mdb/foresight.yaml``) turns them on
-        together, which was not better on average over the seeds measured (see
-        docs/experiments/mdb_foresight.md).
         exploration_floor: the chance of a random action never falls below this, in
             [0, 1] (0: it decays away, as in the paper), so that late iterations still
             meet states the strategy avoids.
