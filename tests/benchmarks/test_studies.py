@@ -63,6 +63,7 @@ def dynamic_results(tmp_path_factory):
     return json.loads((out / "dynamic_fitness.json").read_text()), out
 
 
+@pytest.mark.xdist_group("dynamic_results")
 def test_the_dynamic_study_writes_its_table_and_figures(dynamic_results, every_file_has_provenance):
     results, out = dynamic_results
     assert len(every_file_has_provenance(out)) == 4
@@ -75,6 +76,7 @@ def test_the_dynamic_study_writes_its_table_and_figures(dynamic_results, every_f
     assert [r["seed"] for r in runs] == [0, 1] and len(runs[0]["errors"]) == 75
 
 
+@pytest.mark.xdist_group("dynamic_results")
 def test_a_switch_to_a_different_function_raises_every_variants_error(dynamic_results):
     results, _ = dynamic_results
     half = 25 // 2

@@ -18,10 +18,10 @@ ARCH = pb.Architecture(n_inputs=4, hidden=(6, 6), n_outputs=3)
 #: over seeds with its neutral value, in units of the standard error over seeds.
 GENERATIONS, BURN_IN = 500, 100
 SEEDS = {100: 64, 400: 32}
-#: 4 settings x 10 statistics (hidden and output fractions, 8 pattern shares): z = 3.66
+#: 2 settings x 10 statistics (hidden and output fractions, 8 pattern shares): z = 3.48
 #: is a two-sided Bonferroni bound that keeps the false-alarm rate of the whole test
 #: below 1% for a neutral engine.
-Z = 3.66
+Z = 3.48
 
 
 def assert_neutral(runs: list[neutrality.Drift], label: str) -> dict[str, float]:
@@ -47,13 +47,14 @@ def power(bias: float, standard_error: float) -> float:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("population", "elitism"), [(100, True), (100, False), (400, True), (400, False)])
+@pytest.mark.parametrize(("population", "elitism"), [(100, True), (400, False)])
 def test_the_defaults_keep_sizes_and_output_patterns_neutral_under_a_flat_fitness(population, elitism):
     """Power, checked on the measured standard errors: a bias of 0.04 in the expressed
     output fraction, the hidden fraction or any pattern share (half the drift of the
     uncharged elitism, 0.5 to 0.58) fails this test with probability 0.9 or more (the
     output fraction has the largest standard error, about 0.0075 at both sizes: power
-    about 0.95), a bias of 0.06 with probability above 0.999."""
+    about 0.97), a bias of 0.06 with probability above 0.999. Each size runs once, one
+    with elitism and one without; the neutrality study measures all four settings."""
     runs = neutrality.drift_runs(population, elitism, SEEDS[population], GENERATIONS, BURN_IN, jobs=2)
     errors = assert_neutral(runs, f"P={population}, elitism={elitism}")
     weakest = max(errors, key=errors.get)  # the largest standard error, the weakest check

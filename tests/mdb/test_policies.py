@@ -47,6 +47,7 @@ def ten_episodes(request):
     return request.param, baselines_on(request.param, 10)
 
 
+@pytest.mark.xdist_group("ten_episodes")
 def test_the_hand_controller_beats_random_and_straight_actions(ten_episodes):
     _, results = ten_episodes
     hand, others = results["hand_controller"], (results["random"], results["straight"])
@@ -55,6 +56,7 @@ def test_the_hand_controller_beats_random_and_straight_actions(ten_episodes):
     assert all(hand.satisfaction >= r.satisfaction + 0.15 for r in others)
 
 
+@pytest.mark.xdist_group("ten_episodes")
 def test_the_inverted_hand_controller_does_worse(ten_episodes):
     """The comparison above can fail: steering the wrong way loses the objective (Hermes)
     or the wall (Pioneer)."""

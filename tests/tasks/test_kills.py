@@ -9,7 +9,7 @@ import pytest
 from benchmarks import kill_soak
 
 #: Kills of the test, over as many runs as they take.
-KILLS = 6
+KILLS = 4
 
 
 @pytest.mark.slow

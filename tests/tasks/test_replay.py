@@ -39,6 +39,7 @@ def short_run(tmp_path_factory):
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("replay_short_run")
 def test_pbga_beats_persistence_and_least_squares_and_ties_the_mlp_and_the_fixed_ga(short_run):
     """Every learner but persistence predicts the change (``task.predict_change``). PBGA
     is below persistence and least squares over the run; against the fixed-topology GA
@@ -58,6 +59,7 @@ def test_pbga_beats_persistence_and_least_squares_and_ties_the_mlp_and_the_fixed
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("replay_short_run")
 def test_pbga_settles_on_modules_smaller_than_the_maximum(short_run):
     summary, _ = short_run
     assert summary["max_architecture"] == "6-8-8-4" and summary["max_hidden_units"] == 16
@@ -67,6 +69,7 @@ def test_pbga_settles_on_modules_smaller_than_the_maximum(short_run):
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("replay_short_run")
 def test_the_run_folder_holds_the_figure_the_table_and_tensorboard_events(short_run):
     summary, out = short_run
     assert (out / summary["files"]["figure"]).stat().st_size > 10_000
@@ -80,6 +83,7 @@ def test_the_run_folder_holds_the_figure_the_table_and_tensorboard_events(short_
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("replay_short_run")
 def test_the_summary_says_which_mapping_and_compute_it_used(short_run):
     summary, _ = short_run
     assert summary["stream"]["commands"]["Sharp-Right-Turn"] == [0.05, -1.0]

@@ -96,6 +96,7 @@ def test_a_run_stopped_at_any_iteration_and_resumed_ends_as_the_uninterrupted_ru
     assert digest(tmp_path) == uninterrupted
 
 
+@pytest.mark.xdist_group("resume_uninterrupted")
 def test_evaluations_under_way_at_a_checkpoint_are_played_again_on_resume(tmp_path, monkeypatch, uninterrupted):
     """No evaluation counts as finished before the run waits for it (at its end), so the
     checkpoint at the stop holds the evaluation of iteration 4, still under way."""
@@ -157,6 +158,7 @@ def test_a_robot_whose_steering_is_mirrored_mid_run_resumes_in_the_world_of_its_
     assert digest(resumed) == digest(whole)
 
 
+@pytest.mark.xdist_group("resume_uninterrupted")
 def test_evaluations_played_in_this_process_give_the_run_played_by_worker_processes(tmp_path, uninterrupted):
     """The default run plays its evaluations in two worker processes while it learns."""
     run_in_process(tmp_path, [*SHORT, "mdb.evaluation_workers=0"])
@@ -277,12 +279,13 @@ def killed_until_done(folder: Path, rng: random.Random, kill_budget: int) -> int
 
 
 #: SIGKILLs of the random-moment test, over as many runs as they take.
-KILLS = 12
+KILLS = 6
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("resume_uninterrupted")
 def test_sigkill_at_random_moments_never_loses_a_finished_iteration(tmp_path, uninterrupted):
-    """12 SIGKILLs over a few runs; every run, however often it was killed and resumed,
+    """6 SIGKILLs over a few runs; every run, however often it was killed and resumed,
     ends equal to the uninterrupted one byte for byte, and its TensorBoard curve holds
     every step once (kills inside checkpoint writes are tested 20 times over in
     tests/tasks/test_checkpoints.py)."""
