@@ -102,6 +102,9 @@ class PBGA:
         #: the :attr:`ShortTermMemory.revision` of :attr:`memory` that :attr:`best_errors`
         #: were measured on (None: not known to be the memory's pairs as they are).
         self._best_revision: int | None = None
+        #: the pairs of the memory last prepared (:meth:`_prepared`), kept while its
+        #: revision does not move.
+        self._prepared_pairs: _PreparedPairs | None = None
 
     def step(self, fitness: Fitness) -> GenerationStats:
         """One generation: breed (after the first step), then evaluate.
@@ -189,7 +192,7 @@ class PBGA:
 
     def memory_scaling(self, memory: ShortTermMemory) -> MemoryScaling | None:
         """The scaling of ``memory``'s pairs with ``PBGAConfig.scaling="memory"``, else None."""
-        return None if self.config.scaling == Scaling.none else MemoryScaling.of(*self._moved(memory))
+        return self._prepared(memory).scaling
 
     def memory_pairs(self, memory: ShortTermMemory) -> tuple[torch.Tensor, torch.Tensor]:
         """The pairs of ``memory`` that evolution and refinement fit, as the networks see
@@ -200,31 +203,23 @@ class PBGA:
             ValueError: when a value is not finite in the genes' dtype, or, without
                 scaling, a target lies outside [0, 1] (the sigmoid outputs' range).
         """
-        inputs, targets = self._scaled(memory)
-        held_out = self._held_out(memory)
-        return (inputs, targets) if held_out is None else (inputs[~held_out], targets[~held_out])
+        return self._prepared(memory).fitted
 
     def validation_pairs(self, memory: ShortTermMemory) -> tuple[torch.Tensor, torch.Tensor] | None:
         """The pairs of ``memory`` held out of the fitting, on which :attr:`best` is chosen,
         as :meth:`memory_pairs` gives the others; None without ``PBGAConfig.validation_share``
         or when the share holds out none or all of the stored pairs (all are fitted then)."""
-        held_out = self._held_out(memory)
-        if held_out is None:
-            return None
-        inputs, targets = self._scaled(memory)
-        return inputs[held_out], targets[held_out]
+        return None if self.config.validation_share == 0 else self._prepared(memory).validation
 
-    def _held_out(self, memory: ShortTermMemory) -> torch.Tensor | None:
-        """``[len(memory)]`` bool, the pairs held out (:meth:`ShortTermMemory.held_out`), or
-        None (:meth:`validation_pairs`)."""
-        if self.config.validation_share == 0:
-            return None
-        held_out = memory.held_out(self.config.validation_share).to(self.device)
-        return held_out if 0 < int(held_out.sum()) < len(held_out) else None
-
-    def _scaled(self, memory: ShortTermMemory) -> tuple[torch.Tensor, torch.Tensor]:
-        """All of ``memory``'s pairs as the networks see them (:meth:`memory_pairs`)."""
+    def _prepared(self, memory: ShortTermMemory) -> _PreparedPairs:
+        """``memory``'s pairs as the networks see them (:meth:`memory_pairs`), checked,
+        moved and scaled once for each :attr:`ShortTermMemory.revision` of the memory (a
+        memory whose revision has not moved holds the same pairs)."""
+        prepared = self._prepared_pairs
+        if prepared is not None and prepared.memory is memory and prepared.revision == memory.revision:
+            return prepared
         inputs, targets = self._moved(memory)
+        scaling = None
         if self.config.scaling == Scaling.none:
             outside = (targets < 0) | (targets > 1)
             if outside.any():
@@ -233,9 +228,21 @@ class PBGA:
                     f"at [row, column] {outside.nonzero().tolist()[:5]}: scale them, or use "
                     f'PBGAConfig(scaling="memory")'
                 )
-            return inputs, targets
-        scaling = MemoryScaling.of(inputs, targets)
-        return scaling.inputs(inputs), scaling.targets(targets)
+        else:
+            scaling = MemoryScaling.of(inputs, targets)
+            inputs, targets = scaling.inputs(inputs), scaling.targets(targets)
+        held_out = None
+        if self.config.validation_share > 0:
+            held_out = memory.held_out(self.config.validation_share).to(self.device)
+            if not 0 < int(held_out.sum()) < len(held_out):
+                held_out = None  # none or all held out: all are fitted (:meth:`validation_pairs`)
+        if held_out is None:
+            fitted, validation = (inputs, targets), None
+        else:
+            fitted, validation = (inputs[~held_out], targets[~held_out]), (inputs[held_out], targets[held_out])
+        prepared = _PreparedPairs(memory, memory.revision, fitted, validation, scaling)
+        self._prepared_pairs = prepared
+        return prepared
 
     def _moved(self, memory: ShortTermMemory) -> tuple[torch.Tensor, torch.Tensor]:
         """``memory``'s inputs and targets on the genes' device and in their dtype, refused
@@ -287,15 +294,7 @@ class PBGA:
                 self.config.tournament_size,
                 self.generator,
             )
-        offspring = reproduce(self.population, parents, self.config, self.generator)
-        kept = self.population[elites.indices]
-        population = Population(
-            self.arch,
-            torch.cat([kept.promoters, offspring.promoters]),
-            torch.cat([kept.genes, offspring.genes]),
-            None if kept.mutation_scales is None else torch.cat([kept.mutation_scales, offspring.mutation_scales]),
-        )
-        return population, elites.indices
+        return reproduce(self.population, parents, self.config, self.generator, elites.indices), elites.indices
 
     def evaluate(self, fitness: Fitness, population: Population | None = None) -> torch.Tensor:
         """Errors ``[P, n_outputs]`` of ``population`` (default: the current one), +inf
@@ -595,6 +594,24 @@ class PBGA:
                 if value != getattr(self.memory, key):
                     raise ValueError(f"saved memory has {key}={value!r}, this one {getattr(self.memory, key)!r}")
         ShortTermMemory.check_state(memory, ENGINE_STATE, "memory.")
+
+
+@dataclasses.dataclass(frozen=True)
+class _PreparedPairs:
+    """A memory's pairs as the networks see them, at one revision of the memory.
+
+    Attributes:
+        memory: the memory, and ``revision`` its :attr:`ShortTermMemory.revision` then.
+        fitted: the pairs evolution and refinement fit, ``([N, n_inputs], [N, n_outputs])``.
+        validation: the held-out pairs, or None (:meth:`PBGA.validation_pairs`).
+        scaling: with ``PBGAConfig.scaling="memory"``, the statistics of all the pairs; else None.
+    """
+
+    memory: ShortTermMemory
+    revision: int
+    fitted: tuple[torch.Tensor, torch.Tensor]
+    validation: tuple[torch.Tensor, torch.Tensor] | None
+    scaling: MemoryScaling | None
 
 
 def _descended(

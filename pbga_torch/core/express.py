@@ -33,16 +33,15 @@ class Phenotype:
         self.output_patterns = population.output_patterns()
         self.weights: list[torch.Tensor] = []
         self.biases: list[torch.Tensor] = []
-        upstream = None  # [P, fan_in] mask of the previous layer; inputs are always expressed
         for layer in range(population.arch.n_layers):
             unit = layout.layer_genes(population.genes, layer)
             gain = unit[..., -1:]
             weight = unit[..., :-2] * gain
-            if upstream is not None:
+            if layer > 0:  # weights from the previous layer's unexpressed units count for nothing
+                upstream = layout.layer_promoters(population.promoters, layer - 1).to(unit.dtype)  # [P, fan_in]
                 weight.mul_(upstream[:, None, :])
             self.weights.append(weight)
             self.biases.append(unit[..., -2:-1] * gain)
-            upstream = layout.layer_promoters(population.promoters, layer).to(unit.dtype)
 
     def __len__(self) -> int:
         return self.output_patterns.shape[0]
@@ -122,9 +121,10 @@ def memory_errors(
     errors = torch.empty(len(population), population.arch.n_outputs, dtype=inputs.dtype, device=inputs.device)
     by_samples = targets.T.contiguous()  # [n_outputs, B], as the predictions are laid out: a faster subtraction
     for start in range(0, len(population), chunk):
-        predictions = Phenotype(population[start : start + chunk]).units_by_samples(inputs)  # [chunk, n_outputs, B]
+        part = population if chunk == len(population) else population[start : start + chunk]
+        predictions = Phenotype(part).units_by_samples(inputs)  # [chunk, n_outputs, B]
         torch.mean(predictions.sub_(by_samples).square_(), 2, out=errors[start : start + chunk])
-    return mask_unexpressed(errors, population.output_patterns())
+    return errors.masked_fill_(~population.output_patterns(), float("inf"))
 
 
 def evaluation_chunk(population: Population, n_samples: int, budget_bytes: int) -> int:

@@ -196,8 +196,8 @@ def select_parents(
     # Every process's participants in order of error, concatenated process-major, with
     # the cumulative candidate weight in float64 so that 1/m weights stay exact enough.
     # (index_select rather than indexing throughout: the same, faster on the CPU.)
-    order = errors.T.argsort(1)  # [n_outputs, P]
-    ranked = errors.T.gather(1, order).reshape(-1)
+    ranked, order = errors.T.sort(1)  # [n_outputs, P] each
+    ranked = ranked.reshape(-1)
     weight = candidate_weights.T.gather(1, order).reshape(-1)
     cumulative = weight.cumsum(0)
     before = cumulative - weight
@@ -225,7 +225,7 @@ def draw_processes(draws: torch.Tensor, total: int, generator: torch.Generator) 
     offset = 1.0 - torch.rand(1, generator=generator, device=device, dtype=torch.float64)
     points = torch.ceil(cumulative_draws - offset).clamp(min=0).long()
     counts = torch.diff(points, prepend=points.new_zeros(1))
-    labels = torch.repeat_interleave(torch.arange(len(counts), device=device), counts)
+    labels = torch.repeat_interleave(counts)  # counts[k] times k, for each process k
     return labels.index_select(0, torch.randperm(total, generator=generator, device=device))
 
 

@@ -18,8 +18,9 @@ def reproduce(
     parents: torch.Tensor,
     config: PBGAConfig,
     generator: torch.Generator,
+    kept: torch.Tensor | None = None,
 ) -> Population:
-    """One offspring per pair of parents.
+    """One offspring per pair of parents, after copies of the ``kept`` individuals.
 
     Crossover is uniform over units and keeps each unit whole: with probability
     ``crossover_rate`` an offspring takes each unit (its promoter, inbound weights, bias
@@ -38,32 +39,43 @@ def reproduce(
     Args:
         population: the P parents' generation.
         parents: ``[K, 2]`` long indices into ``population``.
+        kept: ``[E]`` long indices into ``population`` of individuals copied unchanged
+            (the elites), or None for none.
 
     Returns:
-        a population of K offspring.
+        a population of E + K individuals: the copies of ``kept``, then the K offspring
+        (the same offspring as without ``kept``).
     """
     layout = population.arch.layout
     first, second = parents[:, 0], parents[:, 1]
     device = population.device
+    # The copies and the offspring's first parents in one tensor each, so that the
+    # offspring are made in place in their rows, with no concatenation afterwards.
+    n_kept = 0 if kept is None else len(kept)
+    rows = first if kept is None else torch.cat([kept, first])
     # index_select rather than indexing: the same rows, several times faster on the CPU
-    genes, promoters = population.genes.index_select(0, first), population.promoters.index_select(0, first)
-    scales = None if population.mutation_scales is None else population.mutation_scales.index_select(0, first)
+    all_genes, all_promoters = population.genes.index_select(0, rows), population.promoters.index_select(0, rows)
+    genes, promoters = all_genes[n_kept:], all_promoters[n_kept:]  # views of the offspring's rows
+    all_scales = None if population.mutation_scales is None else population.mutation_scales.index_select(0, rows)
+    scales = None if all_scales is None else all_scales[n_kept:]
     crossed, from_second = crossover_mask(len(first), layout.n_units, config.crossover_rate, generator, device)
     if len(crossed):
         donors = second.index_select(0, crossed)
         if scales is not None:
             donor_scales = population.mutation_scales.index_select(0, donors)
             scales.index_copy_(0, crossed, (scales.index_select(0, crossed) * donor_scales).sqrt())
-        cross_rows(
-            genes, crossed, from_second[:, layout.gene_unit.to(device)], population.genes.index_select(0, donors)
-        )
+        gene_from_second = from_second.index_select(1, layout.gene_unit.to(device))
+        cross_rows(genes, crossed, gene_from_second, population.genes.index_select(0, donors))
         cross_rows(promoters, crossed, from_second, population.promoters.index_select(0, donors))
     crossed, from_second = crossover_mask(len(first), layout.n_units, config.promoter_crossover_rate, generator, device)
     if len(crossed):
         cross_rows(
             promoters, crossed, from_second, population.promoters.index_select(0, second.index_select(0, crossed))
         )
-    return mutated(Population(population.arch, promoters, genes, scales), config, generator)
+    offspring = mutated(Population(population.arch, promoters, genes, scales), config, generator)
+    if offspring.mutation_scales is not None:
+        all_scales[n_kept:] = offspring.mutation_scales
+    return Population(population.arch, all_promoters, all_genes, all_scales)
 
 
 def mutated(offspring: Population, config: PBGAConfig, generator: torch.Generator) -> Population:
