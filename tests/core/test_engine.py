@@ -6,6 +6,7 @@ import torch
 import pbga_torch as pb
 from pbga_torch.core.express import Phenotype, memory_errors
 from pbga_torch.core.genome import Population
+from pbga_torch.core.scaling import MemoryScaling
 
 ARCH = pb.Architecture(n_inputs=3, hidden=(5, 5), n_outputs=2)
 
@@ -572,6 +573,33 @@ def test_targets_outside_the_unit_range_are_refused_without_scaling():
     memory.add(torch.rand(4, 3), torch.tensor([[0.0, 1.5], [0, 1], [1, 0], [0.5, 0.5]]))
     with pytest.raises(ValueError, match=r"targets outside \[0, 1\].*\[\[0, 1\]\].*scaling=\"memory\""):
         engine.step(memory)
+
+
+def test_a_memory_is_checked_again_once_its_pairs_change():
+    engine = pb.PBGA(ARCH, pb.PBGAConfig(population=12), seed=0)
+    memory = pb.ShortTermMemory(8, 3, 2, scaled=True)
+    memory.add(torch.rand(4, 3), torch.rand(4, 2))
+    engine.step(memory)
+    memory.add(torch.rand(3), torch.tensor([0.5, 1.5]))
+    with pytest.raises(ValueError, match=r"targets outside \[0, 1\]"):
+        engine.step(memory)
+
+
+def test_the_pairs_fitted_are_those_of_the_memory_as_it_is_now():
+    engine = pb.PBGA(ARCH, pb.PBGAConfig(population=12, scaling="memory", validation_share=0.25), seed=0)
+    memory, other = pb.ShortTermMemory(30, 3, 2), pb.ShortTermMemory(30, 3, 2)
+    memory.add(*stream(8))
+    other.add(*stream(8, seed=1))  # the same revision as memory, other pairs
+    for pairs in (memory, other, memory):
+        engine.step(pairs)
+        held_out = pairs.held_out(0.25)
+        scaling = MemoryScaling.of(pairs.inputs, pairs.targets)
+        assert torch.equal(engine.memory_pairs(pairs)[0], scaling.inputs(pairs.inputs)[~held_out])
+        assert torch.equal(engine.validation_pairs(pairs)[1], scaling.targets(pairs.targets)[held_out])
+        assert torch.equal(engine.scaling.target_span, scaling.target_span)
+    memory.add(*stream(12, seed=2))
+    engine.step(memory)
+    assert len(engine.memory_pairs(memory)[0]) + len(engine.validation_pairs(memory)[0]) == 20
 
 
 def test_a_fitness_function_step_after_a_memory_is_not_scaled():

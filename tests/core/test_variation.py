@@ -157,3 +157,15 @@ def test_crossed_offspring_take_the_geometric_mean_of_their_parents_scales():
     config = pb.PBGAConfig(**(NO_VARIATION | dict(crossover_rate=1.0, mutation_adaptation=1e-9)))
     children = reproduce(population, parents, config, torch.Generator().manual_seed(0))
     torch.testing.assert_close(children.mutation_scales, torch.full((200,), 0.1))
+
+
+def test_kept_individuals_are_copied_before_the_same_offspring():
+    population = with_scales(random_population(ARCH, 40, seed=5), torch.logspace(-2, 0, 40))
+    parents = torch.randint(0, 40, (300, 2), generator=torch.Generator().manual_seed(5))
+    kept = torch.tensor([3, 17, 30])
+    config = pb.PBGAConfig(crossover_rate=0.5, promoter_crossover_rate=0.3)
+    alone = reproduce(population, parents, config, torch.Generator().manual_seed(0))
+    after = reproduce(population, parents, config, torch.Generator().manual_seed(0), kept=kept)
+    for name in ("promoters", "genes", "mutation_scales"):
+        assert torch.equal(getattr(after, name)[:3], getattr(population, name)[kept])
+        assert torch.equal(getattr(after, name)[3:], getattr(alone, name))
