@@ -192,7 +192,7 @@ class PBGA:
 
     def memory_scaling(self, memory: ShortTermMemory) -> MemoryScaling | None:
         """The scaling of ``memory``'s pairs with ``PBGAConfig.scaling="memory"``, else None."""
-        return self._prepared(memory).scaling
+        return None if self.config.scaling == Scaling.none else self._prepared(memory).scaling
 
     def memory_pairs(self, memory: ShortTermMemory) -> tuple[torch.Tensor, torch.Tensor]:
         """The pairs of ``memory`` that evolution and refinement fit, as the networks see
