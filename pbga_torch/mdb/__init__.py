@@ -14,7 +14,8 @@ The parts these are built from stay in their modules: the strategy network
 (:mod:`~pbga_torch.mdb.strategy`), the fitness functions (:mod:`~pbga_torch.mdb.fitness`),
 the foreseen events and their memories (:mod:`~pbga_torch.mdb.events`), the several world
 models a strategy is scored through (:mod:`~pbga_torch.mdb.ensemble`), the rollouts' start
-perceptions (:mod:`~pbga_torch.mdb.starts`),
+perceptions (:mod:`~pbga_torch.mdb.starts`), the motor babbling before the loop
+(:mod:`~pbga_torch.mdb.babbling`),
 the evaluation episodes (:mod:`~pbga_torch.mdb.episodes`), the confidence intervals
 (:mod:`~pbga_torch.mdb.intervals`) and the worker processes that play episodes side by
 side (:mod:`~pbga_torch.mdb.episode_workers`).

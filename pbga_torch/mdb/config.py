@@ -108,6 +108,13 @@ class MDBConfig:
         near_reading: a ``Body.proximity`` reading below this counts as near, in (0, 1].
         current_start: the robot's current perception is one of the start perceptions
             (of the iteration's strategy evolution; :meth:`MDB.evolve`).
+        babbling_steps: motor babbling before the first iteration: this many steps of
+            random unit actions, remembered as the loop remembers them, the brain evolved
+            once after each babbling episode (:mod:`~pbga_torch.mdb.babbling`; >= 0;
+            0: none, as in the paper). They are experience: the run lives them besides
+            the ``iterations`` x ``steps_per_iteration`` steps of the loop.
+        babbling_episode_steps: a babbling episode ends after this many steps, the robot
+            reset to a random pose (>= 1), or earlier when the environment ends it.
         evaluation_every: evaluate the current strategy on fresh episodes after the first
             iteration, every this many iterations and after the last (>= 1).
         evaluation_episodes: episodes per evaluation (>= 1), the same start poses each time
@@ -151,6 +158,8 @@ class MDBConfig:
     near_starts: float = setting(0.0, PROBABILITY)
     near_reading: float = setting(0.3, Real(0.0, 1.0, low_open=True))
     current_start: bool = setting(False, Flag())
+    babbling_steps: int = setting(0, Integer(low=0))
+    babbling_episode_steps: int = setting(100, Integer(low=1))
     evaluation_every: int = setting(20, Integer(low=1))
     evaluation_episodes: int = setting(50, Integer(low=1))
     evaluation_steps: int = setting(100, Integer(low=1))

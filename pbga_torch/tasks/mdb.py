@@ -19,9 +19,11 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+import torch
 
 from pbga_torch.envs.changes import STEERING, MirroredSteering
 from pbga_torch.mdb import MDB, Body, Robot, baseline_policies, greedy_policy, trace
+from pbga_torch.mdb.babbling import babble
 from pbga_torch.mdb.episode_workers import EpisodeWorkers
 from pbga_torch.mdb.episodes import PolicyFactory
 from pbga_torch.mdb.policies import MirroredPolicy
@@ -46,6 +48,9 @@ from pbga_torch.tracking.tensorboard import TensorBoardLogger
 __all__ = ["GROUPS", "metrics", "report", "run", "settings"]
 
 log = logging.getLogger(__name__)
+
+#: Mixed with the run's seed into the seeds of the motor babbling's resets and actions.
+BABBLING_SEED = 7
 
 #: The groups the mdb task reads besides the app's own keys.
 GROUPS = ("robot", "mdb", "checkpoint", "resume", "overwrite")
@@ -106,6 +111,8 @@ def _build(
     local_env = robot_config.make_env()
     body = robot_config.body(env)
     brain = MDB(body, int(np.prod(env.observation_space.shape)), settings.mdb, settings.pbga, seed, settings.run.device)
+    if checkpoint is None and settings.mdb.babbling_steps:
+        _babble(brain, env, body, settings)
     robot = Robot(env, body, seed, settings.mdb.training_episode_steps)
     policies = baseline_policies(body.n_actions, robot_config.straight, robot_config.hand_controller, seed)
     if robot_config.mirrored_steering:
@@ -122,6 +129,23 @@ def _build(
         evaluations.baselines(policies)
         evaluations.record_paths("hand_controller", policies["hand_controller"])
     return _Parts(env, local_env, body, brain, robot, state, evaluations)
+
+
+def _babble(brain: MDB, env: gym.Env, body: Body, settings: MDBSettings) -> None:
+    """Motor babbling in the training world before the loop (:mod:`~pbga_torch.mdb.babbling`),
+    its resets and actions drawn from seeds of their own; the loop's robot then starts as
+    it would without it (its ``Robot`` resets the world with the run's seed)."""
+    world_seed, action_seed = np.random.SeedSequence([settings.run.seed, BABBLING_SEED]).generate_state(2).tolist()
+    robot = Robot(env, body, world_seed, settings.mdb.babbling_episode_steps)
+    generator = torch.Generator().manual_seed(action_seed)
+    lived = babble(brain, robot, generator)
+    log.info(
+        "motor babbling: %d random steps in %d episodes, %d contacts, %d arrivals",
+        lived.steps,
+        lived.episodes,
+        lived.contacts,
+        lived.arrivals,
+    )
 
 
 def _loop(parts: _Parts, settings: MDBSettings, logger: TensorBoardLogger, output_dir: Path) -> None:

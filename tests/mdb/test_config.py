@@ -25,6 +25,8 @@ from pbga_torch.mdb import MDBConfig
         ("training_episode_steps", 0, "MDBConfig.training_episode_steps must be an integer >= 1 or null"),
         ("near_starts", 2.0, "MDBConfig.near_starts must be a probability in [0, 1]"),
         ("near_reading", 0.0, "MDBConfig.near_reading must be a number in \\(0, 1]"),
+        ("babbling_steps", -1, "MDBConfig.babbling_steps must be an integer >= 0"),
+        ("babbling_episode_steps", 0, "MDBConfig.babbling_episode_steps must be an integer >= 1"),
     ],
 )
 def test_config_errors_name_the_setting(setting, value, message):

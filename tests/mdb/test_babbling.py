@@ -1,0 +1,37 @@
+"""Motor babbling: random steps before the loop, remembered as the loop remembers them."""
+
+from __future__ import annotations
+
+import torch
+
+from pbga_torch.mdb.babbling import babble
+from pbga_torch.mdb.body import Robot
+from pbga_torch.mdb.events import Event
+from tests.mdb.test_brain import LINE_BODY, LineRobot, line_brain
+
+
+def babbled(seed: int = 0, **settings):
+    brain, _ = line_brain(events=True, event_memory=20, babbling_steps=90, babbling_episode_steps=10, **settings)
+    robot = Robot(LineRobot(), LINE_BODY, seed=seed + 1, episode_steps=brain.config.babbling_episode_steps)
+    return brain, babble(brain, robot, torch.Generator().manual_seed(seed))
+
+
+def test_babbling_remembers_every_step_in_short_episodes_and_evolves_after_each():
+    brain, lived = babbled()
+    assert lived.steps == 90 and len(brain.memory) == len(brain.satisfaction_memory) == 90
+    arrival = brain.event_memories[Event.arrival]
+    assert arrival.steps == 90 and arrival.happened == lived.arrivals > 0
+    assert lived.episodes >= 9  # at most 10 steps each, and an arrival ends one sooner
+    assert brain.world_models.generation == lived.episodes * brain.config.generations_per_iteration
+    assert brain.strategy is not None
+    assert brain.iterations == 0 and brain.exploration == brain.config.exploration
+
+
+def test_babbling_acts_at_random_through_its_generator():
+    brain, _ = babbled()
+    actions = brain.memory.inputs[:, 1].numpy()
+    assert actions.min() < 0.1 and actions.max() > 0.9  # uniform in [0, 1], not a strategy's
+    again, _ = babbled()
+    other, _ = babbled(seed=1)
+    assert torch.equal(again.memory.inputs, brain.memory.inputs)
+    assert not torch.equal(other.memory.inputs, brain.memory.inputs)
