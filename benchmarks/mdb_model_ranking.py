@@ -1,0 +1,160 @@
+"""How a finished MDB run's own learnt models rank its strategy against the hand controller.
+
+    python -m benchmarks.mdb_model_ranking --run RUN_DIR -- robot=hermes seed=0 mdb=foresight
+
+The brain is rebuilt from the ``pbga`` overrides after ``--`` (those the run was made
+with) and restored from ``RUN_DIR/mdb.pt`` (the engines' state the run wrote at its end).
+Its final strategy and the robot's hand controller are then scored as the strategies'
+fitness scores a candidate (:func:`~pbga_torch.mdb.fitness.strategy_fitness`): from the
+same ``--starts`` start perceptions drawn as an iteration draws them
+(:func:`~pbga_torch.mdb.starts.start_perceptions`), through each of the
+``mdb.scored_world_models`` ranked world models, with the foreseen events where
+``mdb.events`` is on; the mean over the models, their spread, and the pessimistic score
+the evolution ranks by. The contact and arrival columns are each policy's mean foreseen
+probability of the event per rollout step, through the best world model. With the run's
+achieved success beside it, the ranking tells a model that is wrong (it ranks the
+strategy first although the hand controller achieves more) from a search that did not
+find what the models would rank higher (it ranks the hand controller first). Writes
+``mdb_model_ranking.{md,json}`` into ``--out``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from matplotlib.figure import Figure
+
+from benchmarks.report import markdown_table, parse_args, publish, results_parser
+from pbga_torch.core.world_model import ChangeModel
+from pbga_torch.mdb import MDB
+from pbga_torch.mdb.body import action_to_unit
+from pbga_torch.mdb.ensemble import ranked_world_models
+from pbga_torch.mdb.fitness import BatchPolicy, Foresight, Model, expected_score, rollout_satisfaction, step_score
+from pbga_torch.mdb.starts import start_perceptions
+from pbga_torch.tasks import mdb as task
+from pbga_torch.tasks.app import compose_config
+
+NAME = "mdb_model_ranking"
+
+
+def controller_policy(controller: Any, perception_indices: tuple[int, ...], obs_dim: int) -> BatchPolicy:
+    """The hand controller (``observation [obs_dim] -> action [n_a]`` in [-1, 1]) on
+    perceptions ``[N, n_p]``, the observation's other entries 0: unit actions ``[N, n_a]``."""
+
+    def policy(perception: torch.Tensor) -> torch.Tensor:
+        observation = np.zeros((len(perception), obs_dim))
+        observation[:, list(perception_indices)] = perception.cpu().numpy()
+        actions = np.stack([controller(row) for row in observation])
+        return torch.as_tensor(action_to_unit(actions), dtype=perception.dtype, device=perception.device)
+
+    return policy
+
+
+def event_rate(policy: BatchPolicy, starts: torch.Tensor, world: Model, event: Model | None, horizon: int) -> float:
+    """The mean of ``event``'s probability over ``horizon`` rollout steps of ``policy``
+    through ``world`` from ``starts`` ``[N, n_p]`` (NaN without an event model)."""
+    if event is None:
+        return float("nan")
+    perception, total = starts, 0.0
+    for _ in range(horizon):
+        pair = torch.cat([perception, policy(perception)], 1)
+        total += float(event(pair).mean())
+        perception = world(pair)
+    return total / horizon
+
+
+def ranking(run: Path, overrides: list[str], n_starts: int) -> dict[str, Any]:
+    """The scores of the run's strategy and of the hand controller through its models."""
+    settings = task.settings(compose_config(overrides))
+    env = settings.robot.make_env()
+    body = settings.robot.body(env)
+    obs_dim = int(np.prod(env.observation_space.shape))
+    config = dataclasses.replace(settings.mdb, start_perceptions=n_starts)
+    brain = MDB(body, obs_dim, config, settings.pbga, settings.run.seed)
+    brain.load_state_dict(torch.load(run / "mdb.pt", weights_only=False))
+    worlds = [brain.world_model().batched()]
+    for ranked in ranked_world_models(brain.world_models, config.scored_world_models)[1:]:
+        model = ChangeModel(ranked, list(range(body.n_perceptions))) if config.predict_change else ranked
+        worlds.append(model.batched())
+    internal = brain.internal_models.world_model().batched() if config.scorer == "internal_model" else None
+    score = step_score(config.scorer, body, obs_dim, internal)
+    foresight = brain.foresight()
+    starts = start_perceptions(brain.memory.inputs[:, : body.n_perceptions], body, config, brain.generator)
+    assert brain.strategy is not None, "the run has no strategy"
+    policies: dict[str, BatchPolicy] = {
+        "MDB strategy": brain.strategy,
+        "hand controller": controller_policy(settings.robot.hand_controller, body.perception, obs_dim),
+    }
+    rows = {}
+    with torch.inference_mode():
+        for name, policy in policies.items():
+            per_model = [
+                float(
+                    (
+                        expected_score(policy, starts, world, score, config.horizon, foresight)
+                        if foresight is not None
+                        else rollout_satisfaction(policy, starts, world, score, config.horizon) / config.horizon
+                    ).mean()
+                )
+                for world in worlds
+            ]
+            events = foresight or Foresight(config.evaluation_steps)
+            rows[name] = {
+                "per_model": per_model,
+                "mean": float(np.mean(per_model)),
+                "std": float(np.std(per_model)),
+                "pessimistic": float(np.mean(per_model) - config.pessimism * np.std(per_model)),
+                "contact": event_rate(policy, starts, worlds[0], events.contact, config.horizon),
+                "arrival": event_rate(policy, starts, worlds[0], events.arrival, config.horizon),
+            }
+    summary = json.loads((run / "summary.json").read_text()) if (run / "summary.json").exists() else {}
+    achieved = {
+        "MDB strategy": summary.get("evaluations", [{}])[-1].get("success"),
+        "hand controller": summary.get("baselines", {}).get("hand_controller", {}).get("success"),
+    }
+    memories = {str(e): {"happened": m.happened, "steps": m.steps} for e, m in brain.event_memories.items()}
+    return {"run": str(run), "overrides": overrides, "rows": rows, "achieved": achieved, "event_memories": memories}
+
+
+def report(results: dict[str, Any]) -> tuple[str, dict[str, Figure]]:
+    """The table: per policy, its scores through the run's models and its achieved success."""
+    lines = []
+    for entry in results["runs"]:
+        rows = [
+            [
+                name,
+                " / ".join(f"{s:.3f}" for s in row["per_model"]),
+                f"{row['pessimistic']:.3f}",
+                f"{row['contact']:.4f}",
+                f"{row['arrival']:.4f}",
+                entry["achieved"][name],
+            ]
+            for name, row in entry["rows"].items()
+        ]
+        header = ["policy", "score per world model", "pessimistic score", "contact", "arrival", "achieved success"]
+        lines += [f"`{' '.join(entry['overrides'])}` (event memories {entry['event_memories']})", ""]
+        lines += [markdown_table(header, rows), ""]
+    return "\n".join(lines), {}
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = results_parser(__doc__, NAME)
+    parser.add_argument("--run", type=Path, action="append", required=True, help="a run folder (repeatable)")
+    parser.add_argument("--starts", type=int, default=64, help="start perceptions (default 64)")
+    parser.add_argument("overrides", nargs="*", help="the pbga overrides of the runs, after --")
+    args = parse_args(parser, argv, {"starts": 1})
+    runs = []
+    for run in args.run:
+        seed = json.loads((run / "summary.json").read_text())["run"]["seed"] if (run / "summary.json").exists() else 0
+        overrides = [o for o in args.overrides if not o.startswith("seed=")] + [f"seed={seed}"]
+        runs.append(ranking(run, overrides, args.starts))
+    publish(args.out, NAME, {"runs": runs}, report)
+
+
+if __name__ == "__main__":
+    main()
