@@ -29,9 +29,8 @@ def test_babbling_remembers_every_step_in_short_episodes_and_evolves_after_each(
 
 def test_babbling_acts_at_random_through_its_generator():
     brain, _ = babbled()
-    actions = brain.memory.inputs[:, 1].numpy()
-    assert actions.min() < 0.1 and actions.max() > 0.9  # uniform in [0, 1], not a strategy's
-    again, _ = babbled()
+    generator = torch.Generator().manual_seed(0)
+    draws = torch.cat([torch.rand(1, generator=generator, dtype=torch.float64) for _ in range(90)])
+    assert torch.allclose(brain.memory.inputs[:, 1].double(), draws, atol=1e-6)  # not a strategy's actions
     other, _ = babbled(seed=1)
-    assert torch.equal(again.memory.inputs, brain.memory.inputs)
     assert not torch.equal(other.memory.inputs, brain.memory.inputs)
