@@ -11,7 +11,10 @@ same ``--starts`` start perceptions drawn as an iteration draws them
 ``mdb.scored_world_models`` ranked world models, with the foreseen events where
 ``mdb.events`` is on; the mean over the models, their spread, and the pessimistic score
 the evolution ranks by. The contact and arrival columns are each policy's mean foreseen
-probability of the event per rollout step, through the best world model. With the run's
+probability of the event per rollout step, through the best world model; the event
+memories' line says how often each event happened over the run's steps (``rate``) against
+the event model's mean probability on the short-term memory's pairs, steps the robot
+really lived (``remembered_mean``, and the share of them above 0.5). With the run's
 achieved success beside it, the ranking tells a model that is wrong (it ranks the
 strategy first although the hand controller achieves more) from a search that did not
 find what the models would rank higher (it ranks the hand controller first). Writes
@@ -117,7 +120,18 @@ def ranking(run: Path, overrides: list[str], n_starts: int) -> dict[str, Any]:
         "MDB strategy": summary.get("evaluations", [{}])[-1].get("success"),
         "hand controller": summary.get("baselines", {}).get("hand_controller", {}).get("success"),
     }
-    memories = {str(e): {"happened": m.happened, "steps": m.steps} for e, m in brain.event_memories.items()}
+    memories = {}
+    for event, memory in brain.event_memories.items():
+        entry = {"happened": memory.happened, "steps": memory.steps, "rate": memory.happened / max(memory.steps, 1)}
+        model = None if foresight is None else getattr(foresight, str(event))
+        if model is not None:
+            with torch.inference_mode():
+                remembered = model(brain.memory.inputs)[:, 0]  # [len(memory)]
+            entry |= {
+                "remembered_mean": float(remembered.mean()),
+                "remembered_above_half": float((remembered > 0.5).double().mean()),
+            }
+        memories[str(event)] = entry
     return {"run": str(run), "overrides": overrides, "rows": rows, "achieved": achieved, "event_memories": memories}
 
 
@@ -137,8 +151,19 @@ def report(results: dict[str, Any]) -> tuple[str, dict[str, Figure]]:
             for name, row in entry["rows"].items()
         ]
         header = ["policy", "score per world model", "pessimistic score", "contact", "arrival", "achieved success"]
-        lines += [f"`{' '.join(entry['overrides'])}` (event memories {entry['event_memories']})", ""]
-        lines += [markdown_table(header, rows), ""]
+        lines += [f"`{' '.join(entry['overrides'])}`", "", markdown_table(header, rows), ""]
+        events = [
+            [
+                event,
+                f"{m['happened']} of {m['steps']}",
+                f"{m['rate']:.4f}",
+                f"{m.get('remembered_mean', float('nan')):.4f}",
+                f"{m.get('remembered_above_half', float('nan')):.3f}",
+            ]
+            for event, m in entry["event_memories"].items()
+        ]
+        header = ["event", "happened", "rate", "mean probability on the memory", "share above 0.5"]
+        lines += [markdown_table(header, events), ""]
     return "\n".join(lines), {}
 
 

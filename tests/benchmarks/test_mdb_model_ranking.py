@@ -50,5 +50,6 @@ def test_it_scores_both_policies_through_every_scored_world_model(tmp_path, ever
         assert len(row["per_model"]) == 3 and 0.0 <= row["contact"] <= 1.0
         assert row["pessimistic"] == row["mean"] - row["std"]  # mdb.pessimism=1
     assert entry["achieved"]["MDB strategy"] == summary["evaluations"][-1]["success"]
-    assert entry["event_memories"]["contact"]["steps"] == 30 + 3
+    contact = entry["event_memories"]["contact"]
+    assert contact["steps"] == 30 + 3 and contact["rate"] == contact["happened"] / 33
     every_file_has_provenance(out)
