@@ -19,6 +19,11 @@ achieved success beside it, the ranking tells a model that is wrong (it ranks th
 strategy first although the hand controller achieves more) from a search that did not
 find what the models would rank higher (it ranks the hand controller first). Writes
 ``mdb_model_ranking.{md,json}`` into ``--out``.
+
+``--arrival-rule`` (Hermes) foresees the arrival as the environment decides it, on each
+world model's predicted distance (at most ``reach_radius / max_distance``), instead of by
+the learnt arrival model: the ranking a correct arrival model would give on the learnt
+world models.
 """
 
 from __future__ import annotations
@@ -34,6 +39,7 @@ from matplotlib.figure import Figure
 
 from benchmarks.report import markdown_table, parse_args, publish, results_parser
 from pbga_torch.core.world_model import ChangeModel
+from pbga_torch.envs.hermes import DISTANCE
 from pbga_torch.mdb import MDB
 from pbga_torch.mdb.body import action_to_unit
 from pbga_torch.mdb.ensemble import ranked_world_models
@@ -71,8 +77,20 @@ def event_rate(policy: BatchPolicy, starts: torch.Tensor, world: Model, event: M
     return total / horizon
 
 
-def ranking(run: Path, overrides: list[str], n_starts: int) -> dict[str, Any]:
-    """The scores of the run's strategy and of the hand controller through its models."""
+def arrival_rule(world: Model, column: int, reached: float) -> Model:
+    """The arrival as the environment decides it, on ``world``'s prediction: 1 where the
+    predicted distance reading (perception ``column``) of a pair ``[N, n_p + n_a]`` is at
+    most ``reached``, else 0; ``[N, 1]``."""
+
+    def arrival(pair: torch.Tensor) -> torch.Tensor:
+        return (world(pair)[:, column : column + 1] <= reached).to(pair.dtype)
+
+    return arrival
+
+
+def ranking(run: Path, overrides: list[str], n_starts: int, rule: bool = False) -> dict[str, Any]:
+    """The scores of the run's strategy and of the hand controller through its models
+    (with ``rule``, the arrival foreseen by :func:`arrival_rule` on each world model)."""
     settings = task.settings(compose_config(overrides))
     env = settings.robot.make_env()
     body = settings.robot.body(env)
@@ -87,6 +105,12 @@ def ranking(run: Path, overrides: list[str], n_starts: int) -> dict[str, Any]:
     internal = brain.internal_models.world_model().batched() if config.scorer == "internal_model" else None
     score = step_score(config.scorer, body, obs_dim, internal)
     foresight = brain.foresight()
+    foresights = [foresight] * len(worlds)
+    if rule:
+        assert foresight is not None, "the arrival rule replaces a foreseen arrival: mdb.events=true"
+        reached = env.unwrapped.reach_radius / env.unwrapped.max_distance
+        column = body.perception.index(DISTANCE)
+        foresights = [dataclasses.replace(foresight, arrival=arrival_rule(w, column, reached)) for w in worlds]
     starts = start_perceptions(brain.memory.inputs[:, : body.n_perceptions], body, config, brain.generator)
     assert brain.strategy is not None, "the run has no strategy"
     policies: dict[str, BatchPolicy] = {
@@ -99,14 +123,14 @@ def ranking(run: Path, overrides: list[str], n_starts: int) -> dict[str, Any]:
             per_model = [
                 float(
                     (
-                        expected_score(policy, starts, world, score, config.horizon, foresight)
-                        if foresight is not None
+                        expected_score(policy, starts, world, score, config.horizon, events)
+                        if events is not None
                         else rollout_satisfaction(policy, starts, world, score, config.horizon) / config.horizon
                     ).mean()
                 )
-                for world in worlds
+                for world, events in zip(worlds, foresights, strict=True)
             ]
-            events = foresight or Foresight(config.evaluation_steps)
+            events = foresights[0] or Foresight(config.evaluation_steps)
             rows[name] = {
                 "per_model": per_model,
                 "mean": float(np.mean(per_model)),
@@ -171,13 +195,18 @@ def main(argv: list[str] | None = None) -> None:
     parser = results_parser(__doc__, NAME)
     parser.add_argument("--run", type=Path, action="append", required=True, help="a run folder (repeatable)")
     parser.add_argument("--starts", type=int, default=64, help="start perceptions (default 64)")
+    parser.add_argument(
+        "--arrival-rule",
+        action="store_true",
+        help="foresee the arrival by Hermes's rule on the predicted distance, not by the learnt arrival model",
+    )
     parser.add_argument("overrides", nargs="*", help="the pbga overrides of the runs, after --")
     args = parse_args(parser, argv, {"starts": 1})
     runs = []
     for run in args.run:
         seed = json.loads((run / "summary.json").read_text())["run"]["seed"] if (run / "summary.json").exists() else 0
         overrides = [o for o in args.overrides if not o.startswith("seed=")] + [f"seed={seed}"]
-        runs.append(ranking(run, overrides, args.starts))
+        runs.append(ranking(run, overrides, args.starts, args.arrival_rule))
     publish(args.out, NAME, {"runs": runs}, report)
 
 

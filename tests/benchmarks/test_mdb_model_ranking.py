@@ -36,6 +36,15 @@ def test_the_controller_reads_the_perceptions_at_their_observation_indices():
     assert torch.allclose(policy(perception), torch.tensor([[0.25], [0.75]], dtype=torch.float64))
 
 
+def test_the_arrival_rule_arrives_where_the_predicted_distance_is_within_reach():
+    def world(pair):
+        return pair[:, :2] * 2  # the next perception: twice the current one
+
+    arrival = ranking.arrival_rule(world, 1, 0.1)
+    pair = torch.tensor([[0.9, 0.04, 0.5], [0.0, 0.06, 0.5]], dtype=torch.float64)
+    assert arrival(pair).tolist() == [[1.0], [0.0]]
+
+
 def test_it_scores_both_policies_through_every_scored_world_model(tmp_path, every_file_has_provenance):
     run = tmp_path / "run"
     run.mkdir()
