@@ -11,6 +11,10 @@ predicted before it learnt them: a model whose changes carry nothing predicts as
 persistence (next perception = current one). The defaults are the app's online settings
 (``configs/task/replay.yaml`` and ``configs/pbga/online.yaml``); see
 docs/experiments/online_world_model.md for what they give on the shipped logs.
+
+A learner that evolves on its own schedule and fitness, as the MDB's world models do
+(:class:`~pbga_torch.mdb.brain.MDB`), stores its pairs with
+:meth:`OnlineWorldModel.remember_pair` and steps :attr:`OnlineWorldModel.engine` itself.
 """
 
 from __future__ import annotations
@@ -142,7 +146,9 @@ class OnlineWorldModel:
         learnt (:meth:`observe_pair`)."""
         inputs = self._scaled(perception, action)
         if self._previous is not None:
-            self._learn(self._previous, inputs[: self.n_perceptions])
+            self._remember(self._previous, inputs[: self.n_perceptions])
+            for _ in range(self.generations_per_pair):
+                self.engine.step(self.memory)
         self._previous = inputs
 
     def observe_pair(self, perception: torch.Tensor, action: torch.Tensor | None, following: torch.Tensor) -> None:
@@ -152,8 +158,27 @@ class OnlineWorldModel:
         The model's prediction of the pair, made before it learns it, first trains the
         calibration; then the pair is stored and the engine runs
         ``generations_per_pair`` generations on the memory."""
+        self.remember_pair(perception, action, following)
+        for _ in range(self.generations_per_pair):
+            self.engine.step(self.memory)
+
+    def remember_pair(self, perception: torch.Tensor, action: torch.Tensor | None, following: torch.Tensor) -> None:
+        """:meth:`observe_pair` without the generations: the model's prediction of the
+        pair trains the calibration and the pair is stored, for a learner that steps
+        :attr:`engine` on its own schedule and fitness (the MDB's world models)."""
+        self._remember(self._scaled(perception, action), self._scaled(following, None, self.n_perceptions))
+
+    def stored_pair(
+        self, perception: torch.Tensor, action: torch.Tensor | None, following: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """The pair as :meth:`remember_pair` stores it in the memory: ``perception
+        [n_perceptions]``, ``action [n_actions]`` (None without actions) and ``following
+        [n_perceptions]`` in the user's units -> ``inputs [n_perceptions + n_actions]`` in
+        [0, 1] units and ``targets [n_perceptions]``: the change targets with
+        ``predict_change`` (:func:`~pbga_torch.core.world_model.change_targets`), else the
+        next perception."""
         inputs = self._scaled(perception, action)
-        self._learn(inputs, self._scaled(following, None, self.n_perceptions))
+        return inputs, self._targets(inputs, self._scaled(following, None, self.n_perceptions))
 
     def predict(self, perception: torch.Tensor, action: torch.Tensor | None = None) -> torch.Tensor:
         """The next perception, calibrated: ``perception [n_perceptions]`` or ``[B,
@@ -258,15 +283,17 @@ class OnlineWorldModel:
         change = changed(current, outputs) - current
         return current + (change if self.calibration is None else self.calibration(change))
 
-    def _learn(self, inputs: torch.Tensor, following: torch.Tensor) -> None:
+    def _targets(self, inputs: torch.Tensor, following: torch.Tensor) -> torch.Tensor:
+        """``[n_perceptions]`` the memory's targets of the pair ``inputs [n_inputs]`` ->
+        ``following [n_perceptions]`` (both in [0, 1] units)."""
+        return change_targets(inputs[: self.n_perceptions], following) if self.predict_change else following
+
+    def _remember(self, inputs: torch.Tensor, following: torch.Tensor) -> None:
         """The pair ``inputs [n_inputs]`` -> ``following [n_perceptions]`` (both in [0, 1]
-        units): calibrate on it, store it, evolve."""
+        units): calibrate on it, store it."""
         current = inputs[: self.n_perceptions]
-        model = self.model
-        if self.calibration is not None and model is not None:
+        if self.calibration is not None and (model := self.model) is not None:
             with torch.no_grad():
                 outputs = model(inputs[None])[0]
             self.calibration.update(changed(current, outputs) - current, following - current)
-        self.memory.add(inputs, change_targets(current, following) if self.predict_change else following)
-        for _ in range(self.generations_per_pair):
-            self.engine.step(self.memory)
+        self.memory.add(inputs, self._targets(inputs, following))

@@ -4,7 +4,9 @@ At each iteration the *current strategy* acts on the environment; each new sensi
 an *action-perception pair* that goes into the short-term memory. The memory is the
 fitness of two concurrent PBGA evolutions:
 
-- **world models**: (perception, action) -> next perception;
+- **world models**: (perception, action) -> next perception, the library's online world
+  model (:class:`~pbga_torch.core.online.OnlineWorldModel`: its engine and short-term
+  memory, the brain evolving the engine on its own fitness);
 - **internal models**: (next perception, action) -> the robot's satisfaction there (the
   action is an input because a robot may feel its own motion, as Pioneer's speeds).
 
@@ -40,7 +42,8 @@ from pbga_torch.core.config import PBGAConfig, Selection
 from pbga_torch.core.engine import PBGA, FitnessFunction
 from pbga_torch.core.genome import Architecture
 from pbga_torch.core.memory import ShortTermMemory
-from pbga_torch.core.world_model import ChangeModel, WorldModel, change_targets, changed
+from pbga_torch.core.online import OnlineWorldModel
+from pbga_torch.core.world_model import ChangeModel, WorldModel, changed
 from pbga_torch.mdb.body import Body, Robot, Transition
 from pbga_torch.mdb.config import MDBConfig, Scorer
 from pbga_torch.mdb.ensemble import ranked_world_models
@@ -99,14 +102,25 @@ class MDB:
         self.device = torch.device(device)
         n_p, n_a = body.n_perceptions, body.n_actions
         seeds = np.random.SeedSequence(seed).generate_state(4 + len(Event)).tolist()
-        self.world_models = PBGA(Architecture(n_p + n_a, config.hidden, n_p), pbga, seeds[0], self.device)
+        #: the world models' online learner: (perception, unit action) [n_p + n_a] -> next
+        #: perception [n_p], its memory holding the changes with ``predict_change``
+        self.online_world_model = OnlineWorldModel(
+            n_p,
+            n_a,
+            hidden=config.hidden,
+            config=pbga,
+            memory_capacity=config.memory_capacity,
+            memory_policy=config.memory_policy,
+            predict_change=config.predict_change,
+            calibrate=False,
+            seed=seeds[0],
+            device=self.device,
+        )
         self.internal_models = PBGA(Architecture(n_p + n_a, config.hidden, 1), pbga, seeds[1], self.device)
         # A strategy has one score, however many actions it expresses: one selection process.
         single = dataclasses.replace(pbga, selection=Selection.single_objective, population=config.strategy_population)
         self.strategies = PBGA(Architecture(n_p, config.hidden, n_a), single, seeds[2], self.device)
         dtype = pbga.torch_dtype
-        #: action-perception pairs: (perception, unit action) [n_p + n_a] -> next perception [n_p]
-        self.memory = ShortTermMemory(config.memory_capacity, n_p + n_a, n_p, config.memory_policy, self.device, dtype)
         #: (next perception, unit action) [n_p + n_a] -> satisfaction [1]
         self.satisfaction_memory = ShortTermMemory(
             config.memory_capacity, n_p + n_a, 1, config.memory_policy, self.device, dtype
@@ -138,6 +152,18 @@ class MDB:
         self._surprise_basis: tuple[Callable[[torch.Tensor], torch.Tensor], torch.Tensor] | None = None
         #: the world model of the last evolution (None after a load: assembled again)
         self._current_model: WorldModel | ChangeModel | None = None
+
+    @property
+    def world_models(self) -> PBGA:
+        """The world-model population's engine (:attr:`online_world_model`'s)."""
+        return self.online_world_model.engine
+
+    @property
+    def memory(self) -> ShortTermMemory:
+        """The short-term memory of action-perception pairs: (perception, unit action)
+        ``[n_p + n_a]`` -> next perception ``[n_p]`` (its change with ``predict_change``),
+        :attr:`online_world_model`'s."""
+        return self.online_world_model.memory
 
     def state_dict(self) -> dict[str, Any]:
         """Everything to resume the brain exactly: the three engines (populations, errors,
@@ -275,15 +301,13 @@ class MDB:
             return
         self.collisions += transition.collision
         action = transition.unit_action
-        following = torch.as_tensor(self.body.continued(transition.perception, transition.next_perception))
-        if self.config.predict_change:
-            following = change_targets(torch.as_tensor(transition.perception), following)
-        inputs = torch.as_tensor(np.concatenate([transition.perception, action]))
+        following = self.body.continued(transition.perception, transition.next_perception)
+        inputs, targets = self.online_world_model.stored_pair(transition.perception, action, following)
         happened = {Event.contact: transition.collision, Event.arrival: transition.success}
         for event, memory in self.event_memories.items():
             memory.add(inputs, happened[event])
-        self._notice_surprise(inputs, following)
-        self.memory.add(inputs, following)
+        self._notice_surprise(inputs, targets)
+        self.online_world_model.remember_pair(transition.perception, action, following)
         self.satisfaction_memory.add(
             torch.as_tensor(np.concatenate([transition.next_perception, action])),
             torch.tensor([transition.satisfaction]),

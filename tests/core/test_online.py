@@ -93,6 +93,39 @@ def test_observe_pair_learns_pairs_that_do_not_follow_each_other():
     assert online.engine.generation == 9
 
 
+def test_remember_pair_stores_and_calibrates_as_observe_pair_and_leaves_the_generations_to_the_caller():
+    perceptions, actions = stream()
+    observed = OnlineWorldModel(2, 1, hidden=(3,), config=SMALL, generations_per_pair=2)
+    remembered = OnlineWorldModel(2, 1, hidden=(3,), config=SMALL, generations_per_pair=2)
+    for t in range(8):
+        pair = perceptions[t], actions[t], perceptions[t + 1]
+        observed.observe_pair(*pair)
+        inputs, targets = remembered.stored_pair(*pair)
+        remembered.remember_pair(*pair)
+        assert remembered.engine.generation == 2 * t
+        torch.testing.assert_close(remembered.memory.inputs[t], inputs, rtol=0, atol=0)
+        torch.testing.assert_close(remembered.memory.targets[t], targets, rtol=0, atol=0)
+        for _ in range(2):
+            remembered.engine.step(remembered.memory)
+    torch.testing.assert_close(remembered.memory.targets, observed.memory.targets, rtol=0, atol=0)
+    torch.testing.assert_close(remembered.engine.errors, observed.engine.errors, rtol=0, atol=0)
+    torch.testing.assert_close(remembered.calibration.gain, observed.calibration.gain, rtol=0, atol=0)
+    assert bool((observed.calibration.gain > 0).any())
+
+
+def test_the_stored_pair_is_in_unit_terms_the_change_or_with_predict_change_off_the_next_perception():
+    ranges = {"perception_range": (0.0, 2.0), "action_ranges": [(-1.0, 1.0)]}
+    perception, action, following = torch.tensor([0.5, 1.0]), torch.tensor([0.0]), torch.tensor([1.0, 1.0])
+    inputs, targets = OnlineWorldModel(2, 1, config=SMALL, **ranges).stored_pair(perception, action, following)
+    torch.testing.assert_close(inputs, torch.tensor([0.25, 0.5, 0.5]))
+    torch.testing.assert_close(targets, torch.tensor([0.625, 0.5]))  # changes +0.25 and 0 in [0, 1] units
+    plain = OnlineWorldModel(2, 1, config=SMALL, predict_change=False, **ranges)
+    torch.testing.assert_close(plain.stored_pair(perception, action, following)[1], torch.tensor([0.5, 0.5]))
+    plain.remember_pair(perception, action, torch.tensor([2.0, 0.0]))
+    torch.testing.assert_close(plain.memory.targets, torch.tensor([[1.0, 0.0]]))
+    assert plain.engine.errors is None
+
+
 def test_without_predict_change_the_memory_holds_the_next_perceptions_and_nothing_is_calibrated():
     perceptions, _ = stream()
     online = OnlineWorldModel(2, hidden=(3,), config=SMALL, predict_change=False)

@@ -9,6 +9,7 @@ import torch
 
 import pbga_torch as pb
 import pbga_torch.envs
+from pbga_torch.core.online import OnlineWorldModel
 from pbga_torch.core.world_model import ChangeModel
 from pbga_torch.envs import hermes, pioneer
 from pbga_torch.mdb import MDB, Body, MDBConfig, Robot, Transition, evaluate, greedy_policy
@@ -217,6 +218,24 @@ def test_the_memory_holds_continued_targets():
     changes = MDB(body, 1, MDBConfig(predict_change=True), SMALL)
     changes.remember(Transition(np.array([0.95]), np.array([1.0]), np.array([0.05]), 0.5, False, False))
     torch.testing.assert_close(changes.memory.targets[0], torch.tensor([0.525]))  # the change +0.05, not -0.9
+
+
+def test_the_world_models_are_an_online_world_model_of_the_brains_settings_stepped_on_its_fitness():
+    brain, robot = line_brain(memory_capacity=30, memory_policy="diverse")
+    online = brain.online_world_model
+    assert brain.world_models is online.engine and brain.memory is online.memory
+    seed = int(np.random.SeedSequence(0).generate_state(4 + len(Event))[0])
+    settings = {"memory_capacity": 30, "memory_policy": "diverse", "calibrate": False, "seed": seed}
+    alone = OnlineWorldModel(1, 1, hidden=(8, 8), config=SMALL, **settings)
+    assert online.calibration is None
+    for _ in range(3):
+        for step in brain.iterate(robot).transitions:
+            alone.remember_pair(step.perception, step.unit_action, step.next_perception)
+        for _ in range(brain.config.generations_per_iteration):
+            alone.engine.step(alone.memory)
+    torch.testing.assert_close(brain.memory.targets, alone.memory.targets, rtol=0, atol=0)
+    torch.testing.assert_close(brain.world_models.errors, alone.engine.errors, rtol=0, atol=0)
+    torch.testing.assert_close(brain.world_models.population.genes, alone.engine.population.genes, rtol=0, atol=0)
 
 
 def app_engine_config(population: int) -> pb.PBGAConfig:
