@@ -38,6 +38,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from pbga_torch.core.calibration import ChangeCalibration
 from pbga_torch.core.config import PBGAConfig, Selection
 from pbga_torch.core.engine import PBGA, FitnessFunction
 from pbga_torch.core.genome import Architecture
@@ -51,6 +52,7 @@ from pbga_torch.mdb.events import Event, EventMemory, calibrated, event_fitness
 from pbga_torch.mdb.fitness import (
     Foresight,
     Model,
+    calibrated_world,
     multi_step_fitness,
     rollout_satisfaction,
     step_score,
@@ -103,7 +105,8 @@ class MDB:
         n_p, n_a = body.n_perceptions, body.n_actions
         seeds = np.random.SeedSequence(seed).generate_state(4 + len(Event)).tolist()
         #: the world models' online learner: (perception, unit action) [n_p + n_a] -> next
-        #: perception [n_p], its memory holding the changes with ``predict_change``
+        #: perception [n_p], its memory holding the changes with ``predict_change``, its
+        #: calibration learnt with ``calibrate_change``
         self.online_world_model = OnlineWorldModel(
             n_p,
             n_a,
@@ -112,7 +115,7 @@ class MDB:
             memory_capacity=config.memory_capacity,
             memory_policy=config.memory_policy,
             predict_change=config.predict_change,
-            calibrate=False,
+            calibrate=config.calibrate_change,
             seed=seeds[0],
             device=self.device,
         )
@@ -167,10 +170,18 @@ class MDB:
 
     def state_dict(self) -> dict[str, Any]:
         """Everything to resume the brain exactly: the three engines (populations, errors,
-        generators), both memories, the brain's generator, the current strategy and the
-        iteration count."""
+        generators), both memories, the world models' calibration, the brain's generator,
+        the current strategy and the iteration count."""
+        calibration = self.online_world_model.calibration
         return {
             "world_models": self.world_models.state_dict(),
+            "world_model_calibration": None
+            if calibration is None
+            else {
+                "decay": calibration.decay,
+                "predicted_by_came": calibration.predicted_by_came.clone(),
+                "predicted_squared": calibration.predicted_squared.clone(),
+            },
             "internal_models": self.internal_models.state_dict(),
             "strategies": self.strategies.state_dict(),
             "event_models": {str(e): engine.state_dict() for e, engine in self.event_models.items()},
@@ -203,6 +214,12 @@ class MDB:
             raise
 
     def _load(self, state: dict[str, Any]) -> None:
+        calibration = state["world_model_calibration"]
+        if (calibration is None) != (self.online_world_model.calibration is None):
+            raise ValueError(
+                f"the saved world models are {'not ' if calibration is None else ''}calibrated, this brain's "
+                f"mdb.calibrate_change is {self.online_world_model.calibration is not None}"
+            )
         self.memory.load_state_dict(state["memory"])
         self.satisfaction_memory.load_state_dict(state["satisfaction_memory"])
         for name, setting in (
@@ -230,6 +247,13 @@ class MDB:
             except ValueError as error:
                 raise ValueError(f"the saved {event} models do not fit this brain: {error}") from error
         self.world_models.memory, self.internal_models.memory = self.memory, self.satisfaction_memory
+        if calibration is not None:
+            sums = self.memory.targets
+            self.online_world_model.calibration = ChangeCalibration(
+                float(calibration["decay"]),
+                calibration["predicted_by_came"].clone().to(sums),
+                calibration["predicted_squared"].clone().to(sums),
+            )
         self.generator.set_state(state["generator"])
         individual = state["strategy"]
         self.strategy = None if individual is None else Strategy(self.strategies.population, individual)
@@ -404,7 +428,9 @@ class MDB:
         world models, :func:`~pbga_torch.mdb.ensemble.ranked_world_models`) from the same
         ``start_perceptions``, drawn now (:func:`~pbga_torch.mdb.starts.start_perceptions`,
         ``current`` ``[n_p]`` among them with ``current_start``); its error, on each action
-        it expresses, is 1 - its pessimistic score: the mean predicted satisfaction
+        it expresses, is 1 - its pessimistic score (each world model's changes calibrated
+        with ``calibrate_change``, :func:`~pbga_torch.mdb.fitness.calibrated_world`): the
+        mean predicted satisfaction
         (scored by the internal-model population's current model with
         ``scorer="internal_model"``), or with ``events`` the expected score with the
         foreseen events (:func:`~pbga_torch.mdb.fitness.strategy_fitness`).
@@ -418,6 +444,9 @@ class MDB:
             for ranked in ranked_world_models(self.world_models, self.config.scored_world_models)[1:]:
                 model = ChangeModel(ranked, list(range(n_p))) if self.config.predict_change else ranked
                 worlds.append(model.batched())
+        if (calibration := self.online_world_model.calibration) is not None:
+            gain = calibration.gain
+            worlds = [calibrated_world(world, gain) for world in worlds]
         internal = self.internal_models.world_model().batched() if self.config.scorer == Scorer.internal_model else None
         starts = start_perceptions(
             self.memory.inputs[:, : self.body.n_perceptions], self.body, self.config, self.generator, current

@@ -47,6 +47,12 @@ class MDBConfig:
             the memory then holds the changes as targets); False: the next perception
             itself, as in the paper. On by default: rollouts of changes drift less, and the
             runs reach their objectives more steadily (see docs/experiments/mdb_robots.md).
+        calibrate_change: with ``predict_change``, the strategies' rollouts scale each
+            predicted change of a perception by the gain that the world model's predictions
+            of new pairs, made before it learnt them, earned (the calibration of
+            :class:`~pbga_torch.core.online.OnlineWorldModel`, decay 0.99): a change
+            predicted without skill counts as none. False: the changes as predicted
+            (see docs/experiments/mdb_online_world_model.md).
         memory_capacity: action-perception pairs kept in the short-term memory (>= 1);
             the satisfaction memory keeps as many.
         memory_policy: what a new pair replaces in a full memory, ``"fifo"`` or ``"diverse"``.
@@ -131,6 +137,7 @@ class MDBConfig:
     generations_per_iteration: int = setting(2, Integer(low=1))
     hidden: tuple[int, ...] = setting((8, 8), WIDTHS)
     predict_change: bool = setting(True, Flag())
+    calibrate_change: bool = setting(False, Flag())
     memory_capacity: int = setting(200, Integer(low=1))
     memory_policy: MemoryPolicy = setting(MemoryPolicy.fifo, OneOf(MemoryPolicy))
     surprise_threshold: float | None = setting(10.0, Maybe(Real(1.0, low_open=True)))

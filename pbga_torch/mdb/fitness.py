@@ -84,6 +84,14 @@ def multi_step_fitness(memory: ShortTermMemory, n_perceptions: int, steps: int) 
     return fitness
 
 
+def calibrated_world(world_model: Model, gain: torch.Tensor) -> Model:
+    """``world_model`` with each predicted change scaled by ``gain [n_p]`` (in [0, 1]):
+    ``x [N, n_p + n_a] -> current + gain (predicted - current)`` ``[N, n_p]``, the current
+    perceptions being the first ``n_p`` inputs."""
+    n_p = len(gain)
+    return lambda x: torch.lerp(x[:, :n_p], world_model(x), gain)
+
+
 def step_score(scorer: Scorer, body: Body, obs_dim: int, internal_model: Model | None) -> StepScore:
     """What scores a predicted step: the body's satisfaction of the observation the
     predicted perception stands for, or with ``Scorer.internal_model`` ``internal_model``

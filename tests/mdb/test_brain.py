@@ -9,6 +9,7 @@ import torch
 
 import pbga_torch as pb
 import pbga_torch.envs
+from pbga_torch.core.express import Phenotype
 from pbga_torch.core.online import OnlineWorldModel
 from pbga_torch.core.world_model import ChangeModel
 from pbga_torch.envs import hermes, pioneer
@@ -221,14 +222,14 @@ def test_the_memory_holds_continued_targets():
 
 
 def test_the_world_models_are_an_online_world_model_of_the_brains_settings_stepped_on_its_fitness():
-    brain, robot = line_brain(memory_capacity=30, memory_policy="diverse")
+    brain, robot = line_brain(memory_capacity=3, memory_policy="diverse")
     online = brain.online_world_model
     assert brain.world_models is online.engine and brain.memory is online.memory
     seed = int(np.random.SeedSequence(0).generate_state(4 + len(Event))[0])
-    settings = {"memory_capacity": 30, "memory_policy": "diverse", "calibrate": False, "seed": seed}
+    settings = {"memory_capacity": 3, "memory_policy": "diverse", "calibrate": False, "seed": seed}
     alone = OnlineWorldModel(1, 1, hidden=(8, 8), config=SMALL, **settings)
     assert online.calibration is None
-    for _ in range(3):
+    for _ in range(6):
         for step in brain.iterate(robot).transitions:
             alone.remember_pair(step.perception, step.unit_action, step.next_perception)
         for _ in range(brain.config.generations_per_iteration):
@@ -236,6 +237,37 @@ def test_the_world_models_are_an_online_world_model_of_the_brains_settings_stepp
     torch.testing.assert_close(brain.memory.targets, alone.memory.targets, rtol=0, atol=0)
     torch.testing.assert_close(brain.world_models.errors, alone.engine.errors, rtol=0, atol=0)
     torch.testing.assert_close(brain.world_models.population.genes, alone.engine.population.genes, rtol=0, atol=0)
+
+
+def test_with_calibrate_change_the_strategies_roll_through_the_changes_the_world_model_earned():
+    brain, robot = line_brain(calibrate_change=True)
+    assert line_brain()[0].online_world_model.calibration is None
+    for _ in range(10):
+        brain.iterate(robot)
+    calibration = brain.online_world_model.calibration
+    assert 0.0 < float(calibration.gain[0]) <= 1.0  # earned on the pairs predicted before they were learnt
+    population = brain.strategies.population
+    phenotype, patterns = Phenotype(population), population.output_patterns()
+    model = brain.world_model()
+    earned = brain.strategy_fitness(model)(phenotype, patterns)
+    assert len(set(earned[:, 0].tolist())) > 1
+    # Changes that earned nothing move no robot: every strategy is rolled in place, scored alike.
+    calibration.predicted_by_came.zero_()
+    untrusted = brain.strategy_fitness(model)(phenotype, patterns)
+    assert len(set(untrusted[:, 0].tolist())) == 1
+
+
+def test_the_calibration_is_saved_with_the_brain_and_a_state_without_one_is_refused():
+    brain, robot = line_brain(calibrate_change=True)
+    for _ in range(6):
+        brain.iterate(robot)
+    resumed = line_brain(calibrate_change=True)[0]
+    resumed.load_state_dict(brain.state_dict())
+    torch.testing.assert_close(resumed.online_world_model.calibration.gain, brain.online_world_model.calibration.gain)
+    plain = line_brain()[0]
+    with pytest.raises(ValueError, match=r"calibrated, this brain's mdb\.calibrate_change is False"):
+        plain.load_state_dict(brain.state_dict())
+    assert plain.online_world_model.calibration is None and len(plain.memory) == 0
 
 
 def app_engine_config(population: int) -> pb.PBGAConfig:

@@ -8,7 +8,7 @@ import torch
 from pbga_torch.core.express import Phenotype
 from pbga_torch.core.genome import Architecture, Population
 from pbga_torch.mdb import MDBConfig
-from pbga_torch.mdb.fitness import Foresight, expected_score, strategy_fitness
+from pbga_torch.mdb.fitness import Foresight, calibrated_world, expected_score, strategy_fitness
 from tests.mdb.test_brain import line_brain
 
 
@@ -77,3 +77,13 @@ def test_a_strategy_is_scored_by_the_mean_less_a_multiple_of_the_spread_over_the
     torch.testing.assert_close(errors, torch.full((4, 1), 1 - (0.4 - 2 * 0.2)))
     alone = strategy_fitness(torch.full((2, 1), 0.5), 1, worlds[:1], score, 3, pessimism=2.0)
     torch.testing.assert_close(alone(Phenotype(population), population.output_patterns()), torch.full((4, 1), 0.8))
+
+
+def test_a_calibrated_world_scales_each_predicted_change_by_its_gain():
+    def world(x):  # every perception moves up by 0.4, whatever the action
+        return x[:, :2] + 0.4
+
+    x = torch.tensor([[0.1, 0.5, 0.9], [0.2, 0.3, 0.0]])
+    calibrated = calibrated_world(world, torch.tensor([0.0, 0.5]))
+    torch.testing.assert_close(calibrated(x), torch.tensor([[0.1, 0.7], [0.2, 0.5]]))
+    torch.testing.assert_close(calibrated_world(world, torch.ones(2))(x), world(x))
