@@ -114,6 +114,7 @@ nav:
       - The MDB on the robots: experiments/mdb_robots.md
       - Sensing and satisfaction: experiments/mdb_sensing.md
       - The MDB that foresees: experiments/mdb_foresight.md
+      - "The MDB's online world model": experiments/mdb_online_world_model.md
       - "The MDB's diagnoses":
           - experiments/mdb_diagnoses.md
           - The oracle: experiments/mdb_oracle.md
