@@ -4,7 +4,9 @@ At each iteration the *current strategy* acts on the environment; each new sensi
 an *action-perception pair* that goes into the short-term memory. The memory is the
 fitness of two concurrent PBGA evolutions:
 
-- **world models**: (perception, action) -> next perception;
+- **world models**: (perception, action) -> next perception, the library's online world
+  model (:class:`~pbga_torch.core.online.OnlineWorldModel`: its engine and short-term
+  memory, the brain evolving the engine on its own fitness);
 - **internal models**: (next perception, action) -> the robot's satisfaction there (the
   action is an input because a robot may feel its own motion, as Pioneer's speeds).
 
@@ -36,11 +38,13 @@ from typing import Any
 import numpy as np
 import torch
 
+from pbga_torch.core.calibration import ChangeCalibration
 from pbga_torch.core.config import PBGAConfig, Selection
 from pbga_torch.core.engine import PBGA, FitnessFunction
 from pbga_torch.core.genome import Architecture
 from pbga_torch.core.memory import ShortTermMemory
-from pbga_torch.core.world_model import ChangeModel, WorldModel, change_targets, changed
+from pbga_torch.core.online import OnlineWorldModel
+from pbga_torch.core.world_model import ChangeModel, WorldModel, changed
 from pbga_torch.mdb.body import Body, Robot, Transition
 from pbga_torch.mdb.config import MDBConfig, Scorer
 from pbga_torch.mdb.ensemble import ranked_world_models
@@ -48,6 +52,7 @@ from pbga_torch.mdb.events import Event, EventMemory, calibrated, event_fitness
 from pbga_torch.mdb.fitness import (
     Foresight,
     Model,
+    calibrated_world,
     multi_step_fitness,
     rollout_satisfaction,
     step_score,
@@ -99,14 +104,26 @@ class MDB:
         self.device = torch.device(device)
         n_p, n_a = body.n_perceptions, body.n_actions
         seeds = np.random.SeedSequence(seed).generate_state(4 + len(Event)).tolist()
-        self.world_models = PBGA(Architecture(n_p + n_a, config.hidden, n_p), pbga, seeds[0], self.device)
+        #: the world models' online learner: (perception, unit action) [n_p + n_a] -> next
+        #: perception [n_p], its memory holding the changes with ``predict_change``, its
+        #: calibration learnt with ``calibrate_change``
+        self.online_world_model = OnlineWorldModel(
+            n_p,
+            n_a,
+            hidden=config.hidden,
+            config=pbga,
+            memory_capacity=config.memory_capacity,
+            memory_policy=config.memory_policy,
+            predict_change=config.predict_change,
+            calibrate=config.calibrate_change,
+            seed=seeds[0],
+            device=self.device,
+        )
         self.internal_models = PBGA(Architecture(n_p + n_a, config.hidden, 1), pbga, seeds[1], self.device)
         # A strategy has one score, however many actions it expresses: one selection process.
         single = dataclasses.replace(pbga, selection=Selection.single_objective, population=config.strategy_population)
         self.strategies = PBGA(Architecture(n_p, config.hidden, n_a), single, seeds[2], self.device)
         dtype = pbga.torch_dtype
-        #: action-perception pairs: (perception, unit action) [n_p + n_a] -> next perception [n_p]
-        self.memory = ShortTermMemory(config.memory_capacity, n_p + n_a, n_p, config.memory_policy, self.device, dtype)
         #: (next perception, unit action) [n_p + n_a] -> satisfaction [1]
         self.satisfaction_memory = ShortTermMemory(
             config.memory_capacity, n_p + n_a, 1, config.memory_policy, self.device, dtype
@@ -139,12 +156,32 @@ class MDB:
         #: the world model of the last evolution (None after a load: assembled again)
         self._current_model: WorldModel | ChangeModel | None = None
 
+    @property
+    def world_models(self) -> PBGA:
+        """The world-model population's engine (:attr:`online_world_model`'s)."""
+        return self.online_world_model.engine
+
+    @property
+    def memory(self) -> ShortTermMemory:
+        """The short-term memory of action-perception pairs: (perception, unit action)
+        ``[n_p + n_a]`` -> next perception ``[n_p]`` (its change with ``predict_change``),
+        :attr:`online_world_model`'s."""
+        return self.online_world_model.memory
+
     def state_dict(self) -> dict[str, Any]:
         """Everything to resume the brain exactly: the three engines (populations, errors,
-        generators), both memories, the brain's generator, the current strategy and the
-        iteration count."""
+        generators), both memories, the world models' calibration, the brain's generator,
+        the current strategy and the iteration count."""
+        calibration = self.online_world_model.calibration
         return {
             "world_models": self.world_models.state_dict(),
+            "world_model_calibration": None
+            if calibration is None
+            else {
+                "decay": calibration.decay,
+                "predicted_by_came": calibration.predicted_by_came.clone(),
+                "predicted_squared": calibration.predicted_squared.clone(),
+            },
             "internal_models": self.internal_models.state_dict(),
             "strategies": self.strategies.state_dict(),
             "event_models": {str(e): engine.state_dict() for e, engine in self.event_models.items()},
@@ -177,6 +214,12 @@ class MDB:
             raise
 
     def _load(self, state: dict[str, Any]) -> None:
+        calibration = state["world_model_calibration"]
+        if (calibration is None) != (self.online_world_model.calibration is None):
+            raise ValueError(
+                f"the saved world models are {'not ' if calibration is None else ''}calibrated, this brain's "
+                f"mdb.calibrate_change is {self.online_world_model.calibration is not None}"
+            )
         self.memory.load_state_dict(state["memory"])
         self.satisfaction_memory.load_state_dict(state["satisfaction_memory"])
         for name, setting in (
@@ -204,6 +247,13 @@ class MDB:
             except ValueError as error:
                 raise ValueError(f"the saved {event} models do not fit this brain: {error}") from error
         self.world_models.memory, self.internal_models.memory = self.memory, self.satisfaction_memory
+        if calibration is not None:
+            sums = self.memory.targets
+            self.online_world_model.calibration = ChangeCalibration(
+                float(calibration["decay"]),
+                calibration["predicted_by_came"].clone().to(sums),
+                calibration["predicted_squared"].clone().to(sums),
+            )
         self.generator.set_state(state["generator"])
         individual = state["strategy"]
         self.strategy = None if individual is None else Strategy(self.strategies.population, individual)
@@ -275,15 +325,13 @@ class MDB:
             return
         self.collisions += transition.collision
         action = transition.unit_action
-        following = torch.as_tensor(self.body.continued(transition.perception, transition.next_perception))
-        if self.config.predict_change:
-            following = change_targets(torch.as_tensor(transition.perception), following)
-        inputs = torch.as_tensor(np.concatenate([transition.perception, action]))
+        following = self.body.continued(transition.perception, transition.next_perception)
+        inputs, targets = self.online_world_model.stored_pair(transition.perception, action, following)
         happened = {Event.contact: transition.collision, Event.arrival: transition.success}
         for event, memory in self.event_memories.items():
             memory.add(inputs, happened[event])
-        self._notice_surprise(inputs, following)
-        self.memory.add(inputs, following)
+        self._notice_surprise(inputs, targets)
+        self.online_world_model.remember_pair(transition.perception, action, following)
         self.satisfaction_memory.add(
             torch.as_tensor(np.concatenate([transition.next_perception, action])),
             torch.tensor([transition.satisfaction]),
@@ -380,7 +428,9 @@ class MDB:
         world models, :func:`~pbga_torch.mdb.ensemble.ranked_world_models`) from the same
         ``start_perceptions``, drawn now (:func:`~pbga_torch.mdb.starts.start_perceptions`,
         ``current`` ``[n_p]`` among them with ``current_start``); its error, on each action
-        it expresses, is 1 - its pessimistic score: the mean predicted satisfaction
+        it expresses, is 1 - its pessimistic score (each world model's changes calibrated
+        with ``calibrate_change``, :func:`~pbga_torch.mdb.fitness.calibrated_world`): the
+        mean predicted satisfaction
         (scored by the internal-model population's current model with
         ``scorer="internal_model"``), or with ``events`` the expected score with the
         foreseen events (:func:`~pbga_torch.mdb.fitness.strategy_fitness`).
@@ -394,6 +444,9 @@ class MDB:
             for ranked in ranked_world_models(self.world_models, self.config.scored_world_models)[1:]:
                 model = ChangeModel(ranked, list(range(n_p))) if self.config.predict_change else ranked
                 worlds.append(model.batched())
+        if (calibration := self.online_world_model.calibration) is not None:
+            gain = calibration.gain
+            worlds = [calibrated_world(world, gain) for world in worlds]
         internal = self.internal_models.world_model().batched() if self.config.scorer == Scorer.internal_model else None
         starts = start_perceptions(
             self.memory.inputs[:, : self.body.n_perceptions], self.body, self.config, self.generator, current
