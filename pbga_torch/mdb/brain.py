@@ -204,9 +204,13 @@ class MDB:
 
         Raises:
             ValueError: naming the engine and what differs (e.g. a state saved with another
-                ``mdb.strategy_population``); the brain is left as it was.
+                ``mdb.strategy_population``), or the entries a state of another version of
+                the brain lacks; the brain is left as it was.
         """
         before = self.state_dict()
+        missing = sorted(set(before) - set(state))
+        if missing:
+            raise ValueError(f"the saved brain state has no {', '.join(missing)}: it was saved by another version")
         try:
             self._load(state)
         except ValueError:

@@ -178,6 +178,19 @@ def test_a_state_of_another_strategy_population_is_refused_and_changes_nothing()
     assert torch.equal(brain.world_models.population.genes, genes)
 
 
+def test_a_state_of_another_version_is_refused_naming_what_it_lacks_and_changes_nothing():
+    saved, robot = line_brain()
+    saved.iterate(robot)
+    state = saved.state_dict()
+    del state["world_model_calibration"], state["event_memories"]
+    brain, robot = line_brain(seed=1)
+    brain.iterate(robot)
+    genes = brain.world_models.population.genes.clone()
+    with pytest.raises(ValueError, match=r"has no event_memories, world_model_calibration: it was saved by another"):
+        brain.load_state_dict(state)
+    assert brain.iterations == 1 and torch.equal(brain.world_models.population.genes, genes)
+
+
 def test_the_internal_model_can_score_strategies():
     brain, robot = line_brain(scorer="internal_model")
     for _ in range(40):
