@@ -35,7 +35,7 @@ from benchmarks.suite.peers import (
     make_peer,
     require_evotorch,
 )
-from pbga_torch.core.checks import POSITIVE, Each, Flag, Integer, Maybe, Text, check_settings, setting
+from pbga_torch.core.checks import POSITIVE, Each, Flag, Integer, Maybe, OneOf, Text, check_settings, setting
 from pbga_torch.tasks.settings import ConfigError, checked, flush_denormals
 from pbga_torch.tracking.tensorboard import TensorBoardLogger
 
@@ -53,6 +53,10 @@ class SuiteConfig:
         first_sample: the first sample time (s) of the curve, > 0.
         samples_per_decade: sample times per decade of the curve (>= 1).
         threads: torch intra-op threads (>= 1); 1, so learners compare on one core.
+        clock: :class:`~benchmarks.suite.measure.TimeKind`, what the budgets (and a
+            stream's ``seconds_per_pair``) count: ``"wall"`` (elapsed learning time) or
+            ``"cpu"`` (the learning thread's CPU time, which other work on a loaded
+            machine does not stretch; it counts one thread, so it needs ``threads`` 1).
         tensorboard: write TensorBoard scalars into the job's folder.
         tasks: names of task files to run one after the other in this job (the Optuna
             sweeps' objective), or null for the ``task`` group's one.
@@ -67,6 +71,7 @@ class SuiteConfig:
     first_sample: float = setting(0.01, POSITIVE)
     samples_per_decade: int = setting(6, Integer(low=1))
     threads: int = setting(1, Integer(low=1))
+    clock: measure.TimeKind = setting(measure.TimeKind.wall, OneOf(measure.TimeKind))
     tensorboard: bool = setting(True, Flag())
     tasks: tuple[str, ...] | None = setting(None, Maybe(Each(Text())))
     seeds: tuple[int, ...] | None = setting(None, Maybe(Each(Integer(low=0))))
@@ -77,6 +82,11 @@ class SuiteConfig:
             raise ValueError(f"SuiteConfig.budgets must increase, got {list(self.budgets)}")
         if self.seeds is not None and (not self.seeds or len(set(self.seeds)) != len(self.seeds)):
             raise ValueError(f"SuiteConfig.seeds must be distinct seeds, at least one, got {list(self.seeds)}")
+        if self.clock is measure.TimeKind.cpu and self.threads != 1:
+            raise ValueError(
+                f"SuiteConfig.clock cpu counts the learning thread's CPU time alone, so it needs threads 1, "
+                f"got threads {self.threads}"
+            )
 
     @property
     def learner_seeds(self) -> tuple[int, ...]:
@@ -194,10 +204,10 @@ def run_task(
 
     if isinstance(task, tasks.Memory):
         times = measure.sample_times(suite.budgets, suite.first_sample, suite.samples_per_decade)
-        measured = measure.run_memory(task, peer, suite.budgets, times, listen)
+        measured = measure.run_memory(task, peer, suite.budgets, times, listen, suite.clock)
         record["budgets"] = list(suite.budgets)
     else:
-        measured = measure.run_stream(task, peer, listen)
+        measured = measure.run_stream(task, peer, listen, suite.clock)
         record["generations_per_pair"] = task.generations_per_pair
         record["seconds_per_pair"] = task.seconds_per_pair
     return {**record, **measured}

@@ -15,10 +15,14 @@ summarised as the mean over outputs and the worst output's.
   budget is the task's compute per pair: with ``seconds_per_pair``, learning time (so
   that a generation with gradient refinement costs what it takes), else its
   ``generations_per_pair``.
+
+Learning time is counted on one of two clocks (:class:`TimeKind`): wall time, or the CPU
+time of the thread that learns, which other work on a loaded machine does not stretch.
 """
 
 from __future__ import annotations
 
+import enum
 import math
 import time
 from collections.abc import Callable, Sequence
@@ -64,12 +68,26 @@ def sample_times(budgets: Sequence[float], first: float, per_decade: int) -> lis
     return sorted({*(round(t, 6) for t in grid if t < last), *budgets})
 
 
-class Clock:
-    """Wall and CPU time spent inside :meth:`time`, nowhere else."""
+class TimeKind(enum.StrEnum):
+    """The clock that learning time and budgets are counted on."""
 
-    def __init__(self) -> None:
+    wall = "wall"  #: elapsed time (``time.perf_counter``), which other work on the machine stretches
+    cpu = "cpu"  #: CPU time of the learning thread (``time.thread_time``): work on one torch thread
+
+
+class Clock:
+    """Wall and CPU time spent inside :meth:`time`, nowhere else; :attr:`spent` is the one
+    of ``kind`` that budgets are counted on."""
+
+    def __init__(self, kind: TimeKind = TimeKind.wall) -> None:
+        self.kind = TimeKind(kind)
         self.seconds = 0.0
         self.cpu_seconds = 0.0
+
+    @property
+    def spent(self) -> float:
+        """The learning time on the clock of :attr:`kind` (s)."""
+        return self.cpu_seconds if self.kind is TimeKind.cpu else self.seconds
 
     def time(self, work: Callable[[], None]) -> None:
         wall, cpu = time.perf_counter(), time.thread_time()
@@ -78,18 +96,26 @@ class Clock:
         self.cpu_seconds += time.thread_time() - cpu
 
 
-def run_memory(task: Memory, peer: Peer, budgets: Sequence[float], times: Sequence[float], listen: Listener) -> dict:
+def run_memory(
+    task: Memory,
+    peer: Peer,
+    budgets: Sequence[float],
+    times: Sequence[float],
+    listen: Listener,
+    clock: TimeKind = TimeKind.wall,
+) -> dict:
     """Learn on the task's training set until the largest budget, sampling the test error.
 
     Args:
         budgets: the learning times (s) the results report.
         times: every sample time (s), budgets included (:func:`sample_times`).
         listen: called with each curve point.
+        clock: the clock that ``budgets`` and ``times`` are counted on.
 
     Returns:
-        ``curve``: a point per sample time (``time``: the scheduled one; ``seconds``: the
-        learning time when the sample was taken, the first ``learn`` to reach ``time``
-        included; ``cpu_seconds``; ``learns``; ``mean``, ``worst``, ``per_output`` on the
+        ``curve``: a point per sample time (``time``: the scheduled one; ``seconds`` and
+        ``cpu_seconds``: the wall and CPU learning time when the sample was taken, the
+        first ``learn`` to reach ``time`` on ``clock`` included; ``learns``; ``mean``, ``worst``, ``per_output`` on the
         test pairs; ``validation``: the same on the validation pairs), but
         for a sample time that the same ``learn`` call passed as the one before, unless
         it is a budget;
@@ -99,9 +125,9 @@ def run_memory(task: Memory, peer: Peer, budgets: Sequence[float], times: Sequen
     memory = training_memory(task)
     variance = task.test_targets.var(0, unbiased=False)
     valid_variance = task.valid_targets.var(0, unbiased=False)
-    clock, learns, curve = Clock(), 0, []
+    clock, learns, curve = Clock(clock), 0, []
     for scheduled in times if peer.anytime else times[:1]:
-        while learns == 0 or (peer.anytime and clock.seconds < scheduled):
+        while learns == 0 or (peer.anytime and clock.spent < scheduled):
             clock.time(lambda: peer.learner.learn(memory))
             learns += 1
         if curve and curve[-1]["learns"] == learns and scheduled not in budgets:
@@ -122,15 +148,15 @@ def run_memory(task: Memory, peer: Peer, budgets: Sequence[float], times: Sequen
     return {"curve": curve, "at_budget": at_budget, "final": at_budget[str(max(budgets))]}
 
 
-def run_stream(task: Stream, peer: Peer, listen: Listener) -> dict:
+def run_stream(task: Stream, peer: Peer, listen: Listener, clock: TimeKind = TimeKind.wall) -> dict:
     """Stream the task's pairs: predict each (from the second on), store it, learn. With
     ``task.predict_change`` every learner but persistence learns and predicts the change,
     calibrated with ``task.calibration_decay``.
 
     With ``task.seconds_per_pair``, an anytime learner calls ``learn`` after pair t while
-    its learning time is below (t + 1) ``seconds_per_pair`` (none at all after some pairs
-    when one call costs more); the others learn once a pair. The calls are counted
-    (``learns``).
+    its learning time on ``clock`` is below (t + 1) ``seconds_per_pair`` (none at all after
+    some pairs when one call costs more); the others learn once a pair. The calls are
+    counted (``learns``).
 
     Returns:
         ``curve``: a point every ``task.curve_every`` pairs and at the last (``pairs``
@@ -143,7 +169,7 @@ def run_stream(task: Stream, peer: Peer, listen: Listener) -> dict:
     memory = ShortTermMemory(task.memory_capacity, task.arch.n_inputs, task.arch.n_outputs, task.memory_policy)
     variance = targets[1:].var(0, unbiased=False)
     squared = torch.zeros(len(inputs) - 1, task.arch.n_outputs)  # row t - 1: pair t's
-    clock, curve, last, learns = Clock(), [], 0, 0
+    clock, curve, last, learns = Clock(clock), [], 0, 0
     timed = task.seconds_per_pair is not None and peer.anytime
     change = predicts_change(peer.learner, task.predict_change)
     calibrated = change and task.calibration_decay is not None
@@ -159,7 +185,7 @@ def run_stream(task: Stream, peer: Peer, listen: Listener) -> dict:
         if not timed:
             clock.time(lambda: peer.learner.learn(memory))
             learns += 1
-        while timed and (learns == 0 or clock.seconds < (t + 1) * task.seconds_per_pair):
+        while timed and (learns == 0 or clock.spent < (t + 1) * task.seconds_per_pair):
             clock.time(lambda: peer.learner.learn(memory))
             learns += 1
         if t > 0 and (t % task.curve_every == 0 or t == len(inputs) - 1):

@@ -11,9 +11,10 @@ out of the choice in turn, and run again on seeds no trial ran.
 settings chosen are those of the trial with the lowest geometric mean over the **other**
 tasks of their mean **validation** error (the seeds' mean at the largest budget); they
 are run on that task alone, on the ``--seeds`` (which must differ from the training
-seeds), with the sweep's budgets and population, in this process, one job after the
-other. Each job writes ``<out>/<task>/result.json`` as the suite's jobs do, with the
-choice in ``"chosen_by"``, so :mod:`benchmarks.suite.report` sets the learner beside the
+seeds), with the sweep's population and budgets (or ``--budgets``: settings tuned at a
+short budget run at a longer one), in this process, one job after the other. Each job
+writes ``<out>/<task>/result.json`` as the suite's jobs do, with the choice in
+``"chosen_by"``, so :mod:`benchmarks.suite.report` sets the learner beside the
 others as ``"<learner> tuned"`` and reads its **test** errors.
 
 Writes ``tune.md`` and ``tune.json`` into ``--out`` (default
@@ -37,6 +38,7 @@ from typing import Any
 from benchmarks.report import RESULTS, markdown_table, sweep_results, write_json, write_markdown
 from benchmarks.suite import app, tasks
 from benchmarks.suite.peers import learner_settings
+from pbga_torch.tasks.settings import ConfigError
 
 #: ``{task: error}``: a task's mean validation error, averaged over the seeds that ran it.
 Errors = dict[str, float]
@@ -121,11 +123,16 @@ def choose(trials: dict[int, dict[str, Any]]) -> dict[str, Any]:
 
 
 def run_left_out(
-    trials: dict[int, dict[str, Any]], choice: dict[str, Any], seeds: Sequence[int], out: Path
+    trials: dict[int, dict[str, Any]],
+    choice: dict[str, Any],
+    seeds: Sequence[int],
+    out: Path,
+    budgets: Sequence[float] | None = None,
 ) -> dict[str, Any]:
-    """Run each task's chosen settings on the task alone with ``seeds``; each job into
-    ``out/<task>/``. Returns ``choice`` with every left-out row's ``seeds`` and ``test``
-    (the median over them of the mean test error at the largest budget).
+    """Run each task's chosen settings on the task alone with ``seeds``, for ``budgets``
+    (None: the trial's); each job into ``out/<task>/``. Returns ``choice`` with every
+    left-out row's ``seeds`` and ``test`` (the median over them of the mean test error at
+    the largest budget).
 
     Raises:
         ValueError: when ``seeds`` share a seed with the trials.
@@ -136,6 +143,8 @@ def run_left_out(
     for row in choice["left_out"]:
         trial = trials[row["chosen_trial"]]
         suite = {**trial["suite"], "seed": seeds[0], "seeds": list(seeds), "tasks": None}
+        if budgets is not None:
+            suite["budgets"] = list(budgets)
         settings = app.JobSettings(
             suite=app.checked_suite(suite),
             learner=learner_settings(trial["learner_settings"]),
@@ -203,14 +212,15 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("sweep", type=Path, help="one learner's Optuna sweep folder (trial_N/result.json)")
     parser.add_argument("--seeds", type=int, nargs="+", required=True, help="held-out learner seeds")
+    parser.add_argument("--budgets", type=float, nargs="+", help="learning times (s) of the runs; default: the sweep's")
     parser.add_argument("--out", type=Path, help="default: benchmarks/results/suite_tune/<learner>")
     args = parser.parse_args(argv)
     try:
         trials = load_trials(args.sweep)
         choice = choose(trials)
         out = args.out or RESULTS / "suite_tune" / choice["learner"]
-        report = run_left_out(trials, choice, args.seeds, out)
-    except ValueError as error:
+        report = run_left_out(trials, choice, args.seeds, out, args.budgets)
+    except (ValueError, ConfigError) as error:
         parser.error(str(error))
     write_json(out / "tune.json", report, indent=1)
     write_markdown(out / "tune.md", markdown(report))

@@ -294,6 +294,56 @@ def test_a_stream_budgeted_in_time_gives_every_learner_the_same_learning_time():
     assert timed.learner.generations == 1  # one generation a call, as many calls as the time allows
 
 
+class SleepyLearner:
+    """A learner whose every ``learn`` waits ``sleep`` s, idle, and works ``cpu`` s of
+    its thread's CPU time, predicting zeros: a learner on a machine loaded by other work."""
+
+    def __init__(self, sleep: float, cpu: float, n_outputs: int) -> None:
+        self.sleep, self.cpu, self.n_outputs, self.learns = sleep, cpu, n_outputs, 0
+
+    def learn(self, memory) -> None:
+        self.learns += 1
+        time.sleep(self.sleep)
+        deadline = time.thread_time() + self.cpu
+        while time.thread_time() < deadline:
+            pass
+
+    def predict(self, inputs: torch.Tensor) -> torch.Tensor:
+        return torch.zeros(len(inputs), self.n_outputs)
+
+
+def test_the_cpu_clock_counts_the_learning_threads_cpu_time_not_the_time_it_waits():
+    memory, stream = tiny_memory(False), tiny_stream()
+    cut = {"inputs": stream.inputs[:5], "targets": stream.targets[:5], "switch_at": None}
+    stream = dataclasses.replace(stream, seconds_per_pair=0.01, predict_change=False, **cut)
+    budget, learns = 0.05, {}
+    for clock in measure.TimeKind:
+        peer = peers.Peer(SleepyLearner(0.02, 0.002, memory.arch.n_outputs), anytime=True)
+        last = measure.run_memory(memory, peer, (budget,), [budget], lambda point: None, clock)["final"]
+        learns[clock] = last["learns"]
+        counted = last["cpu_seconds"] if clock == "cpu" else last["seconds"]
+        assert budget <= counted <= budget + 0.02 + 0.05  # one call's overrun, and a busy machine's
+        assert last["seconds"] > last["cpu_seconds"]  # both are kept, whichever counts
+        peer = peers.Peer(SleepyLearner(0.02, 0.002, stream.arch.n_outputs), anytime=True)
+        last = measure.run_stream(stream, peer, lambda point: None, clock)["curve"][-1]
+        counted = last["cpu_seconds"] if clock == "cpu" else last["seconds"]
+        assert 5 * 0.01 <= counted <= 5 * 0.01 + 0.02 + 0.05
+    # Each call waits 0.02 s and works 0.002 s: the wall clock spends 0.05 s in three calls
+    # at most, the CPU clock in about 25.
+    assert learns["wall"] <= 3 and learns["cpu"] >= 10
+    one_thread = r"^clock cpu counts the learning thread's CPU time alone, so it needs threads 1"
+    with (
+        initialize_config_module(version_base="1.3", config_module="benchmarks.suite.conf"),
+        pytest.raises(ConfigError, match=one_thread),
+    ):
+        app.job_settings(compose("suite", ["clock=cpu", "threads=2"]))
+    with (
+        initialize_config_module(version_base="1.3", config_module="benchmarks.suite.conf"),
+        pytest.raises(ConfigError, match=r"^clock must be one of \['wall', 'cpu'\]"),
+    ):
+        app.job_settings(compose("suite", ["clock=process"]))
+
+
 def test_a_memory_run_scores_validation_and_test_apart_and_the_objective_reads_validation():
     task = tiny_memory(False)
 
@@ -457,6 +507,12 @@ def test_the_tune_report_chooses_on_validation_without_each_task_and_reports_its
     with pytest.raises(SystemExit):  # held-out seeds must not be training seeds
         tune_report.main([str(sweep), "--seeds", "1", "7", "--out", str(tmp_path / "refused")])
     assert not (tmp_path / "refused").exists()
+    longer = tmp_path / "longer"  # tuned at the sweep's budget, run at another
+    tune_report.main([str(sweep), "--seeds", "5", "--budgets", "0.02", "0.06", "--out", str(longer)])
+    job = json.loads((longer / c / "result.json").read_text())
+    assert job["suite"]["budgets"] == [0.02, 0.06] and job["runs"][0]["budgets"] == [0.02, 0.06]
+    with pytest.raises(SystemExit):  # budgets are checked as the suite's
+        tune_report.main([str(sweep), "--seeds", "5", "--budgets", "0.06", "0.02", "--out", str(tmp_path / "bad")])
 
 
 def test_every_learner_is_tuned_with_the_same_optuna_budget():

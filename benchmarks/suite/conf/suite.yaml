@@ -20,6 +20,10 @@ first_sample: 0.01
 samples_per_decade: 6
 # torch intra-op threads: every learner on one core.
 threads: 1
+# The clock that the budgets and a stream's seconds_per_pair count: wall (elapsed learning
+# time) or cpu (the learning thread's CPU time, unstretched by other work on a loaded
+# machine; needs threads 1).
+clock: wall
 tensorboard: true
 # A list of task names run one after the other in this job (the objective of
 # conf/hparams_search/pbga_optuna.yaml); null: the task group's one.
