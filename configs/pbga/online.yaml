@@ -11,6 +11,7 @@
 defaults:
   - base
   - _self_
+init_scale: 2.0
 crossover_rate: 0.1
 mutation_rate: 0.1
 mutation_scale: 0.5
