@@ -11,7 +11,6 @@
 defaults:
   - base
   - _self_
-init_scale: 2.0
 crossover_rate: 0.1
 mutation_rate: 0.1
 mutation_scale: 0.5

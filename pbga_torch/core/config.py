@@ -39,17 +39,15 @@ class PBGAConfig:
 
     - :meth:`offline`, the fields' own defaults (``PBGAConfig()``): fitting a world model to
       a fixed memory of pairs, as the world-model task suite does. The operator rates
-      (``init_scale`` to ``tournament_size``) and the refinement's steps and rate are those
-      chosen on that suite's validation pairs with each task left out of the choice, and
-      gradient refinement is on (``refinement_steps=54`` Adam steps of ``refinement_rate=0.085``
-      on the ``refined_per_output=8`` best expressers of each output), which lowers the
-      error at equal learning time.
+      (``init_scale`` to ``tournament_size``) are those tuned on that suite, and gradient
+      refinement is on (``refinement_steps=30`` on the ``refined_per_output=8`` best
+      expressers of each output), which lowers the error at equal learning time.
     - :meth:`online`, the ``pbga`` app's (``pbga=online``, ``configs/pbga/online.yaml``):
       world models learnt while the memory changes under them, as in the MDB and the replay
       of a robot's log. Evolution alone, with the rates those tasks were developed with:
       refinement fits a small online memory closely rather than the world it samples.
 
-    See docs/experiments/honest_suite.md for the offline set, and
+    See docs/experiments/task_suite.md for the offline set, and
     docs/experiments/mdb_robots.md and docs/experiments/replay.md for the online one.
 
     Attributes:
@@ -136,18 +134,18 @@ class PBGAConfig:
 
     population: int = setting(400, Integer(low=2))
     promoter_probability: float = setting(0.5, PROBABILITY)
-    init_scale: float = setting(2.6, POSITIVE)
-    crossover_rate: float = setting(0.54, PROBABILITY)
+    init_scale: float = setting(2.0, POSITIVE)
+    crossover_rate: float = setting(0.058, PROBABILITY)
     promoter_crossover_rate: float = setting(0.0, PROBABILITY)
-    mutation_rate: float = setting(0.28, PROBABILITY)
-    mutation_scale: float = setting(0.54, POSITIVE)
-    mutation_adaptation: float = setting(0.22, Real(low=0.0))
-    promoter_mutation_rate: float = setting(0.007, PROBABILITY)
+    mutation_rate: float = setting(0.068, PROBABILITY)
+    mutation_scale: float = setting(1.5, POSITIVE)
+    mutation_adaptation: float = setting(0.049, Real(low=0.0))
+    promoter_mutation_rate: float = setting(0.036, PROBABILITY)
     tournament_size: int = setting(6, Integer(low=1))
     selection: Selection = setting(Selection.per_output, OneOf(Selection))
     elitism: bool = setting(True, Flag())
-    refinement_steps: int = setting(54, Integer(low=0))
-    refinement_rate: float = setting(0.085, POSITIVE)
+    refinement_steps: int = setting(30, Integer(low=0))
+    refinement_rate: float = setting(0.01, POSITIVE)
     refined: Refined = setting(Refined.elites, OneOf(Refined))
     refined_per_output: int = setting(8, Integer(low=1))
     inheritance: Inheritance = setting(Inheritance.lamarckian, OneOf(Inheritance))
@@ -172,11 +170,9 @@ class PBGAConfig:
     def online(cls, **changes: Any) -> PBGAConfig:
         """The settings for world models learnt online, from a memory that changes as they
         learn (the ``pbga`` app's ``configs/pbga/online.yaml``): evolution alone, with
-        the operator rates and initial weights the MDB and the replay were developed with
-        (smaller mutations of a fixed scale, less crossover and weaker selection than the
-        offline set); ``changes`` (field values) applied on top."""
+        smaller mutations of a fixed scale, rarer promoter flips, more crossover and
+        weaker selection than the offline set; ``changes`` (field values) applied on top."""
         online = dict(
-            init_scale=2.0,
             crossover_rate=0.1,
             mutation_rate=0.1,
             mutation_scale=0.5,

@@ -77,15 +77,15 @@ def test_load_state_dict_refuses_other_settings_unless_told_and_names_the_field(
     saved = pb.PBGA(ARCH, pb.PBGAConfig(population=10, mutation_rate=0.3), seed=1)
     saved.step(memory)
     state = saved.state_dict()
-    engine = pb.PBGA(ARCH, pb.PBGAConfig(population=10, mutation_rate=0.1), seed=2)
+    engine = pb.PBGA(ARCH, pb.PBGAConfig(population=10), seed=2)
     with pytest.raises(
-        ValueError, match=r"PBGAConfig.mutation_rate=0.3, this one 0.1 \(load_state_dict\(state, strict=False\)"
+        ValueError, match=r"PBGAConfig.mutation_rate=0.3, this one 0.068 \(load_state_dict\(state, strict=False\)"
     ):
         engine.load_state_dict(state)
     with pytest.raises(ValueError, match=r"PBGAConfig.dtype='float32', this one 'float64'"):
         pb.PBGA(ARCH, pb.PBGAConfig(population=10, mutation_rate=0.3, dtype="float64")).load_state_dict(state)
     engine.load_state_dict(state, strict=False)
-    assert torch.equal(engine.population.genes, saved.population.genes) and engine.config.mutation_rate == 0.1
+    assert torch.equal(engine.population.genes, saved.population.genes) and engine.config.mutation_rate == 0.068
 
 
 def test_a_state_without_a_memory_leaves_none_attached():
