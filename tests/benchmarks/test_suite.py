@@ -155,13 +155,16 @@ def test_every_learner_runs_on_a_tiny_memory_and_reports_its_budgets(name):
     peer = peers.make_peer(tiny_settings(name), task, seed=0, population=20)
     budgets = (0.1, 0.2)
     points = []
-    result = measure.run_memory(task, peer, budgets, measure.sample_times(budgets, 0.01, 6), points.append)
+    times = measure.sample_times(budgets, 0.01, 6)
+    # In CPU time, so that a loaded machine, which stretches one call past both budgets in
+    # wall time, still gives every learner several calls.
+    result = measure.run_memory(task, peer, budgets, times, points.append, measure.TimeKind.cpu)
     assert set(result["at_budget"]) == {"0.1", "0.2"} and result["final"] == result["at_budget"]["0.2"]
     assert result["curve"] == points and all(math.isfinite(p["mean"]) and p["worst"] >= p["mean"] for p in points)
     assert all(len(p["per_output"]) == task.arch.n_outputs for p in points)
     if peer.anytime:
         assert {p["time"] for p in points} >= set(budgets)
-        assert points[-1]["seconds"] >= 0.2 and points[-1]["learns"] > points[0]["learns"]
+        assert points[-1]["cpu_seconds"] >= 0.2 and points[-1]["learns"] > points[0]["learns"]
     else:
         assert len(points) == 1 and points[0]["learns"] == 1
     if name in ("pbga", "adam"):
