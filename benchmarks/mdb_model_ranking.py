@@ -38,11 +38,9 @@ import torch
 from matplotlib.figure import Figure
 
 from benchmarks.report import markdown_table, parse_args, publish, results_parser
-from pbga_torch.core.world_model import ChangeModel
 from pbga_torch.envs.hermes import DISTANCE
 from pbga_torch.mdb import MDB
 from pbga_torch.mdb.body import action_to_unit
-from pbga_torch.mdb.ensemble import ranked_world_models
 from pbga_torch.mdb.fitness import BatchPolicy, Foresight, Model, expected_score, rollout_satisfaction, step_score
 from pbga_torch.mdb.starts import start_perceptions
 from pbga_torch.tasks import mdb as task
@@ -97,22 +95,21 @@ def ranking(run: Path, overrides: list[str], n_starts: int, rule: bool = False) 
     obs_dim = int(np.prod(env.observation_space.shape))
     config = dataclasses.replace(settings.mdb, start_perceptions=n_starts)
     brain = MDB(body, obs_dim, config, settings.pbga, settings.run.seed)
-    brain.load_state_dict(torch.load(run / "mdb.pt", weights_only=False))
-    worlds = [brain.world_model().batched()]
-    for ranked in ranked_world_models(brain.world_models, config.scored_world_models)[1:]:
-        model = ChangeModel(ranked, list(range(body.n_perceptions))) if config.predict_change else ranked
-        worlds.append(model.batched())
+    brain.load_state_dict(torch.load(run / "mdb.pt", weights_only=True))
+    worlds = brain.scored_worlds(brain.world_model())
     internal = brain.internal_models.world_model().batched() if config.scorer == "internal_model" else None
     score = step_score(config.scorer, body, obs_dim, internal)
     foresight = brain.foresight()
     foresights = [foresight] * len(worlds)
     if rule:
-        assert foresight is not None, "the arrival rule replaces a foreseen arrival: mdb.events=true"
+        if foresight is None:
+            raise ValueError("--arrival-rule replaces a foreseen arrival: the run needs mdb.events=true")
         reached = env.unwrapped.reach_radius / env.unwrapped.max_distance
         column = body.perception.index(DISTANCE)
         foresights = [dataclasses.replace(foresight, arrival=arrival_rule(w, column, reached)) for w in worlds]
     starts = start_perceptions(brain.memory.inputs[:, : body.n_perceptions], body, config, brain.generator)
-    assert brain.strategy is not None, "the run has no strategy"
+    if brain.strategy is None:
+        raise ValueError(f"{run / 'mdb.pt'} holds no strategy")
     policies: dict[str, BatchPolicy] = {
         "MDB strategy": brain.strategy,
         "hand controller": controller_policy(settings.robot.hand_controller, body.perception, obs_dim),

@@ -15,6 +15,7 @@ from hydra.core.override_parser.overrides_parser import OverridesParser
 
 from benchmarks import mdb_table
 from pbga_torch.tasks.app import check_settings_of, compose_config
+from tests.tiny_runs import TINY_MDB
 
 ROOT = Path(__file__).resolve().parents[1]
 # configs/hydra/launcher/*.yaml carry the plugins' names on purpose (pbga_torch.tasks.app).
@@ -60,10 +61,8 @@ def test_an_experiment_sets_the_task_and_the_command_line_still_wins():
 def test_the_mdb_table_sweep_runs_and_makes_its_table(tmp_path):
     """The experiment's sweep, cut to one robot and seed at tiny settings (the command line
     wins over the experiment's sweeper params), and the table made from it."""
-    tiny = ["mdb.iterations=3", "pbga.population=30", "mdb.evaluation_episodes=2", "mdb.evaluation_steps=3"]
-    tiny += ["mdb.trace_steps=5", "mdb.start_perceptions=4", "mdb.horizon=2", "progress=none"]
     command = [str(Path(sys.executable).with_name("pbga")), "-m", "experiment=mdb_table", "robot=hermes_paper"]
-    command += ["seed=0", *tiny, f"hydra.sweep.dir={tmp_path / 'sweep'}"]
+    command += ["seed=0", *TINY_MDB, f"hydra.sweep.dir={tmp_path / 'sweep'}"]
     subprocess.run(command, cwd=tmp_path, check=True, capture_output=True, text=True, timeout=300)
     assert len(list((tmp_path / "sweep").glob("*/summary.json"))) == 2  # predict_change true and false
     paths = mdb_table.main([str(tmp_path / "sweep"), "--compare", "mdb.predict_change=false", "--out", str(tmp_path)])

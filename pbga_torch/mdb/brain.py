@@ -442,6 +442,22 @@ class MDB:
         Returns:
             ``fitness(phenotype, output_patterns) -> errors [P, n_actions]``.
         """
+        worlds = self.scored_worlds(world_model)
+        internal = self.internal_models.world_model().batched() if self.config.scorer == Scorer.internal_model else None
+        starts = start_perceptions(
+            self.memory.inputs[:, : self.body.n_perceptions], self.body, self.config, self.generator, current
+        )
+        score = step_score(self.config.scorer, self.body, self.obs_dim, internal)
+        return strategy_fitness(
+            starts, self.body.n_actions, worlds, score, self.config.horizon, self.foresight(), self.config.pessimism
+        )
+
+    def scored_worlds(self, world_model: WorldModel | ChangeModel) -> list[Model]:
+        """The batched world models a strategy is scored through: ``world_model``, then the
+        next ``scored_world_models`` - 1 ranked world models
+        (:func:`~pbga_torch.mdb.ensemble.ranked_world_models`), each through a
+        :class:`ChangeModel` with ``predict_change`` and its changes calibrated with
+        ``calibrate_change`` (:func:`~pbga_torch.mdb.fitness.calibrated_world`)."""
         worlds = [world_model.batched()]  # the same function, faster
         if self.config.scored_world_models > 1:
             n_p = self.body.n_perceptions
@@ -451,14 +467,7 @@ class MDB:
         if (calibration := self.online_world_model.calibration) is not None:
             gain = calibration.gain
             worlds = [calibrated_world(world, gain) for world in worlds]
-        internal = self.internal_models.world_model().batched() if self.config.scorer == Scorer.internal_model else None
-        starts = start_perceptions(
-            self.memory.inputs[:, : self.body.n_perceptions], self.body, self.config, self.generator, current
-        )
-        score = step_score(self.config.scorer, self.body, self.obs_dim, internal)
-        return strategy_fitness(
-            starts, self.body.n_actions, worlds, score, self.config.horizon, self.foresight(), self.config.pessimism
-        )
+        return worlds
 
     def foresight(self) -> Foresight | None:
         """The events the strategies' rollouts count: each foreseen event's current event

@@ -12,21 +12,15 @@ from benchmarks import mdb_model_ranking as ranking
 from pbga_torch.tasks import mdb
 from pbga_torch.tasks.app import compose_config
 from pbga_torch.tracking.tensorboard import NullLogger
+from tests.tiny_runs import TINY_MDB
 
 #: A run of seconds with the events and three scored world models.
 TINY = [
     "mdb=foresight",
-    "mdb.iterations=3",
-    "pbga.population=30",
-    "mdb.evaluation_episodes=2",
-    "mdb.evaluation_steps=3",
-    "mdb.trace_steps=5",
-    "mdb.start_perceptions=4",
-    "mdb.horizon=2",
+    *TINY_MDB,
     "mdb.evaluation_workers=0",
     "mdb.babbling_steps=30",
     "mdb.babbling_episode_steps=10",
-    "progress=none",
 ]
 
 

@@ -263,15 +263,18 @@ def test_the_multistart_adam_trains_k_networks_per_output_as_if_apart_and_predic
 
 
 class SlowLearner:
-    """A learner whose every ``learn`` takes ``seconds``, predicting zeros."""
+    """A learner whose every ``learn`` waits ``sleep`` s, idle, then works ``seconds`` of
+    ``clock`` (wall time, or the thread's CPU time: a learner on a machine loaded by other
+    work), predicting zeros."""
 
-    def __init__(self, seconds: float, n_outputs: int) -> None:
-        self.seconds, self.n_outputs, self.learns = seconds, n_outputs, 0
+    def __init__(self, seconds: float, n_outputs: int, clock=time.perf_counter, sleep: float = 0.0) -> None:
+        self.seconds, self.n_outputs, self.clock, self.sleep, self.learns = seconds, n_outputs, clock, sleep, 0
 
     def learn(self, memory) -> None:
         self.learns += 1
-        deadline = time.perf_counter() + self.seconds
-        while time.perf_counter() < deadline:
+        time.sleep(self.sleep)
+        deadline = self.clock() + self.seconds
+        while self.clock() < deadline:
             pass
 
     def predict(self, inputs: torch.Tensor) -> torch.Tensor:
@@ -297,37 +300,19 @@ def test_a_stream_budgeted_in_time_gives_every_learner_the_same_learning_time():
     assert timed.learner.generations == 1  # one generation a call, as many calls as the time allows
 
 
-class SleepyLearner:
-    """A learner whose every ``learn`` waits ``sleep`` s, idle, and works ``cpu`` s of
-    its thread's CPU time, predicting zeros: a learner on a machine loaded by other work."""
-
-    def __init__(self, sleep: float, cpu: float, n_outputs: int) -> None:
-        self.sleep, self.cpu, self.n_outputs, self.learns = sleep, cpu, n_outputs, 0
-
-    def learn(self, memory) -> None:
-        self.learns += 1
-        time.sleep(self.sleep)
-        deadline = time.thread_time() + self.cpu
-        while time.thread_time() < deadline:
-            pass
-
-    def predict(self, inputs: torch.Tensor) -> torch.Tensor:
-        return torch.zeros(len(inputs), self.n_outputs)
-
-
 def test_the_cpu_clock_counts_the_learning_threads_cpu_time_not_the_time_it_waits():
     memory, stream = tiny_memory(False), tiny_stream()
     cut = {"inputs": stream.inputs[:5], "targets": stream.targets[:5], "switch_at": None}
     stream = dataclasses.replace(stream, seconds_per_pair=0.01, predict_change=False, **cut)
     budget, learns = 0.05, {}
     for clock in measure.TimeKind:
-        peer = peers.Peer(SleepyLearner(0.02, 0.002, memory.arch.n_outputs), anytime=True)
+        peer = peers.Peer(SlowLearner(0.002, memory.arch.n_outputs, time.thread_time, sleep=0.02), anytime=True)
         last = measure.run_memory(memory, peer, (budget,), [budget], lambda point: None, clock)["final"]
         learns[clock] = last["learns"]
         counted = last["cpu_seconds"] if clock == "cpu" else last["seconds"]
         assert budget <= counted <= budget + 0.02 + 0.05  # one call's overrun, and a busy machine's
         assert last["seconds"] > last["cpu_seconds"]  # both are kept, whichever counts
-        peer = peers.Peer(SleepyLearner(0.02, 0.002, stream.arch.n_outputs), anytime=True)
+        peer = peers.Peer(SlowLearner(0.002, stream.arch.n_outputs, time.thread_time, sleep=0.02), anytime=True)
         last = measure.run_stream(stream, peer, lambda point: None, clock)["curve"][-1]
         counted = last["cpu_seconds"] if clock == "cpu" else last["seconds"]
         assert 5 * 0.01 <= counted <= 5 * 0.01 + 0.02 + 0.05

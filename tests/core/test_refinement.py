@@ -161,9 +161,18 @@ def test_baldwinian_refinement_scores_the_refined_phenotypes_and_keeps_the_genes
         torch.testing.assert_close(predictions[:, output], learned_predictions[individual, :, output])
 
 
-@pytest.mark.parametrize("inheritance", ["lamarckian", "baldwinian"])
-def test_a_refined_run_resumes_exactly(inheritance):
-    config = pb.PBGAConfig(population=40, refinement_steps=3, inheritance=inheritance, refined="population")
+@pytest.mark.parametrize(
+    "changes",
+    [
+        {"inheritance": "lamarckian", "refined": "population"},
+        {"inheritance": "baldwinian", "refined": "population"},
+        {"screening_steps": 2},
+        {"refined_draw": "participation"},
+    ],
+)
+def test_a_refined_run_resumes_exactly(changes):
+    """Lamarckian or Baldwinian refinement, screening or the participation draw."""
+    config = pb.PBGAConfig(population=40, refinement_steps=3, **changes)
     whole = run(config, 8)
     first = run(config, 4)
     resumed = pb.PBGA(ARCH, config, seed=99)
@@ -311,20 +320,6 @@ def test_lamarckian_refinement_after_baldwinian_screening_writes_back_the_refine
     assert set(steps[written & (steps > 0)].tolist()) <= {6.0 * k + 2 for k in range(1, 6)} | {
         6.0 * k for k in range(1, 6)
     }
-
-
-@pytest.mark.parametrize("changes", [{"screening_steps": 2}, {"refined_draw": "participation"}])
-def test_a_run_with_screening_or_the_participation_draw_resumes_exactly(changes):
-    config = pb.PBGAConfig(population=40, refinement_steps=3, **changes)
-    whole = run(config, 8)
-    first = run(config, 4)
-    resumed = pb.PBGA(ARCH, config, seed=99)
-    resumed.load_state_dict(engine_state(first))
-    for _ in range(4):
-        resumed.step(resumed.memory)
-    assert torch.equal(resumed.population.genes, whole.population.genes)
-    assert torch.equal(resumed.learned.genes, whole.learned.genes)
-    assert torch.equal(resumed.errors, whole.errors)
 
 
 #: Neutrality with refinement on (benchmarks/neutrality.py's learning fitness: every

@@ -22,18 +22,10 @@ from pbga_torch.tasks import mdb
 from pbga_torch.tasks.app import compose_config, task_module
 from pbga_torch.tasks.settings import ConfigError, run_config
 from pbga_torch.tracking.progress import ProgressMode
+from tests.tiny_runs import TINY_MDB
 
 #: settings that make a run take seconds
-TINY = [
-    "mdb.iterations=3",
-    "pbga.population=30",
-    "mdb.evaluation_episodes=2",
-    "mdb.evaluation_steps=3",
-    "mdb.trace_steps=5",
-    "mdb.start_perceptions=4",
-    "mdb.horizon=2",
-    "progress=none",
-]
+TINY = TINY_MDB  # its first override is mdb.iterations
 PBGA = Path(sys.executable).with_name("pbga")
 README = Path(__file__).resolve().parents[2] / "README.md"
 

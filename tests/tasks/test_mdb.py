@@ -7,19 +7,10 @@ import logging
 from pbga_torch.tasks import mdb
 from pbga_torch.tasks.app import compose_config
 from pbga_torch.tracking.tensorboard import NullLogger
+from tests.tiny_runs import TINY_MDB
 
 #: A run of seconds.
-TINY = [
-    "mdb.iterations=3",
-    "pbga.population=30",
-    "mdb.evaluation_episodes=2",
-    "mdb.evaluation_steps=3",
-    "mdb.trace_steps=5",
-    "mdb.start_perceptions=4",
-    "mdb.horizon=2",
-    "mdb.evaluation_workers=0",
-    "progress=none",
-]
+TINY = [*TINY_MDB, "mdb.evaluation_workers=0"]
 
 
 def test_motor_babbling_is_remembered_before_the_first_iteration(tmp_path, caplog):
