@@ -19,6 +19,7 @@ import torch
 
 from pbga_torch.mdb.body import Robot
 from pbga_torch.mdb.brain import MDB
+from pbga_torch.tracking.progress import Progress
 
 
 @dataclass(frozen=True)
@@ -32,13 +33,14 @@ class Babbling:
     arrivals: int
 
 
-def babble(brain: MDB, robot: Robot, generator: torch.Generator) -> Babbling:
+def babble(brain: MDB, robot: Robot, generator: torch.Generator, progress: Progress | None = None) -> Babbling:
     """Act ``brain.config.babbling_steps`` random unit actions (uniform in [0, 1], drawn
     through ``generator``) with ``robot``, whose episodes should end after at most
     ``babbling_episode_steps`` steps (:class:`~pbga_torch.mdb.body.Robot`'s
     ``episode_steps``); remember every transition and evolve the brain after each episode
     and after the last step. Leaves ``brain.iterations`` at 0, so the loop's exploration
-    schedule is the same as without babbling.
+    schedule is the same as without babbling. ``progress``, when given, counts the steps
+    (its total should be ``babbling_steps``) with the contacts and arrivals so far.
     """
     steps = brain.config.babbling_steps
     episodes = contacts = arrivals = 0
@@ -52,4 +54,6 @@ def babble(brain: MDB, robot: Robot, generator: torch.Generator) -> Babbling:
             episodes += 1
             if len(brain.memory):  # empty only when every step so far was refused
                 brain.evolve(robot.perception)
+        if progress is not None:
+            progress.update(f"episodes {episodes} contacts {contacts} arrivals {arrivals}")
     return Babbling(steps, episodes, contacts, arrivals)

@@ -138,7 +138,10 @@ def _babble(brain: MDB, env: gym.Env, body: Body, settings: MDBSettings) -> None
     world_seed, action_seed = np.random.SeedSequence([settings.run.seed, BABBLING_SEED]).generate_state(2).tolist()
     robot = Robot(env, body, world_seed, settings.mdb.babbling_episode_steps)
     generator = torch.Generator().manual_seed(action_seed)
-    lived = babble(brain, robot, generator)
+    steps = settings.mdb.babbling_steps
+    # about ten log lines when no terminal shows a bar
+    with Progress(steps, f"babbling {settings.robot.name}", settings.run.progress, max(1, steps // 10)) as progress:
+        lived = babble(brain, robot, generator, progress)
     log.info(
         "motor babbling: %d random steps in %d episodes, %d contacts, %d arrivals",
         lived.steps,

@@ -330,7 +330,23 @@ def test_lamarckian_refinement_after_baldwinian_screening_writes_back_the_refine
 LEARNING_SEEDS, LEARNING_GENERATIONS, LEARNING_BURN_IN, LEARNING_Z = 16, 200, 50, 3.0
 
 
+_LEARNING_RUNS: dict[tuple, list[neutrality.Drift]] = {}
+
+
+def learning_runs(variant: str, changes: dict[str, object]) -> list[neutrality.Drift]:
+    """The LEARNING_SEEDS runs of a setting under the learning fitness, made once per test
+    process: the hidden-size test and the output-pattern test below read the same runs
+    (they share an xdist group, so one worker makes them)."""
+    key = (variant, tuple(sorted(changes.items())))
+    if key not in _LEARNING_RUNS:
+        _LEARNING_RUNS[key] = neutrality.drift_runs(
+            100, True, LEARNING_SEEDS, LEARNING_GENERATIONS, LEARNING_BURN_IN, variant, 2, "learning", changes
+        )
+    return _LEARNING_RUNS[key]
+
+
 @pytest.mark.slow
+@pytest.mark.xdist_group("learning_drift")
 @pytest.mark.parametrize(
     "changes",
     [
@@ -345,10 +361,7 @@ def test_refinement_and_screening_keep_hidden_sizes_neutral_when_learning_helps_
     z standard errors of 0.5 (a standard error of about 0.007 with 16 seeds, so a bias of
     0.035 fails with probability about 0.9). Refining the largest individuals first (the
     test below) drives it to about 0.95."""
-    runs = neutrality.drift_runs(
-        100, True, LEARNING_SEEDS, LEARNING_GENERATIONS, LEARNING_BURN_IN, jobs=2, fitness="learning", changes=changes
-    )
-    mean, error = neutrality.mean_and_error(runs)
+    mean, error = neutrality.mean_and_error(learning_runs("current", changes))
     assert abs(mean.hidden - 0.5) < LEARNING_Z * error.hidden, (mean.hidden, error.hidden)
 
 
@@ -363,14 +376,12 @@ def test_refining_the_largest_individuals_first_fails_the_hidden_neutrality_chec
 
 def expressed_outputs(variant: str, changes: dict[str, str]) -> tuple[float, float]:
     """The outputs of an expresser under the learning fitness: mean and standard error."""
-    runs = neutrality.drift_runs(
-        100, True, LEARNING_SEEDS, LEARNING_GENERATIONS, LEARNING_BURN_IN, variant, 2, "learning", changes
-    )
-    mean, error = neutrality.mean_and_error(runs)
+    mean, error = neutrality.mean_and_error(learning_runs(variant, changes))
     return mean.expressed_outputs, error.expressed_outputs
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("learning_drift")
 def test_the_participation_draw_favours_no_output_pattern_and_the_per_output_draw_does():
     """Individuals that express nothing cannot learn, so under the learning fitness the
     output promoters rise whatever the refined set; the reference is a refined set of the

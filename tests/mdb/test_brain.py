@@ -47,7 +47,7 @@ def line_satisfaction(obs):
 
 LINE_BODY = Body((0,), 1, line_satisfaction, success="reached")
 
-SMALL = pb.PBGAConfig(population=100, refinement_steps=0)  # evolution alone, as the app runs the MDB
+SMALL = pb.PBGAConfig(population=100, refinement_steps=0)  # unrefined, like the online set the app runs
 
 
 def line_brain(seed: int = 0, **settings) -> tuple[MDB, Robot]:

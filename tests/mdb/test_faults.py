@@ -14,7 +14,7 @@ from pbga_torch.mdb import MDB, Body, MDBConfig, Robot
 from pbga_torch.mdb.body import bad_reading
 from tests.mdb.test_brain import LineRobot, line_satisfaction
 
-SMALL = pb.PBGAConfig(population=30, refinement_steps=0)  # evolution alone, as the app runs the MDB
+SMALL = pb.PBGAConfig(population=30, refinement_steps=0)  # unrefined, like the online set the app runs
 TINY = dict(iterations=5, start_perceptions=4, horizon=2, generations_per_iteration=1)
 
 
