@@ -116,6 +116,8 @@ class MDB:
             memory_policy=config.memory_policy,
             predict_change=config.predict_change,
             calibrate=config.calibrate_change,
+            # what evolve() does: it steps the engine itself, on the world-model fitness
+            generations_per_pair=config.generations_per_iteration,
             seed=seeds[0],
             device=self.device,
         )

@@ -242,6 +242,7 @@ def test_the_world_models_are_an_online_world_model_of_the_brains_settings_stepp
     settings = {"memory_capacity": 3, "memory_policy": "diverse", "calibrate": False, "seed": seed}
     alone = OnlineWorldModel(1, 1, hidden=(8, 8), config=SMALL, **settings)
     assert online.calibration is None
+    assert online.generations_per_pair == brain.config.generations_per_iteration  # one pair an iteration
     for _ in range(6):
         for step in brain.iterate(robot).transitions:
             alone.remember_pair(step.perception, step.unit_action, step.next_perception)
