@@ -5,13 +5,16 @@ rate), scored prequentially against persistence.
     python -m benchmarks.online_world_model                        # every layout, seed 0
     python -m benchmarks.online_world_model --layouts 4 --seeds 3 --learners online fixed_topology
     python -m benchmarks.online_world_model --layouts 4 --population 50 --generations 6
+    python -m benchmarks.online_world_model --layouts 4 --population 62 --generations 1 --engine screening_steps=1
 
 Each row t is first observed (``observe(perception, action)``, which learns the pair that
 ends in it), then the next perception is predicted from it (``predict``) and scored against
 row t + 1, from the second pair on, as the replay scores it (``task=replay task.stride=1``).
 The learners: ``online``, the model at its defaults; ``fixed_topology``, the same with every
 promoter on and never changed (:func:`~pbga_torch.baselines.fixed_topology_config`);
-``library_defaults``, what a user got from the library before it: a :class:`~pbga_torch.PBGA`
+``--engine FIELD=VALUE`` changes
+:data:`~pbga_torch.core.online.ONLINE_ENGINE`'s fields for both (before the fixed topology
+is set). ``library_defaults``, what a user got from the library before it: a :class:`~pbga_torch.PBGA`
 at ``PBGAConfig()`` on a :class:`~pbga_torch.ShortTermMemory` of 200 next perceptions, one
 generation a pair, predicting with its world model (slow: gradient refinement, 400
 individuals). Errors are MSE of the readings scaled to [0, 1], and their ratio to
@@ -21,6 +24,7 @@ change and the mean calibration gain.
 
 from __future__ import annotations
 
+import ast
 import dataclasses
 import time
 from typing import Any
@@ -49,10 +53,18 @@ LEARNERS = ("online", "fixed_topology", "library_defaults")
 
 
 def streamed(
-    layout: str, learner: str, seed: int, start: int, pairs: int, population: int, generations: int
+    layout: str,
+    learner: str,
+    seed: int,
+    start: int,
+    pairs: int,
+    population: int,
+    generations: int,
+    engine: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """One learner's prequential errors on ``pairs`` pairs of ``layout`` from row ``start``;
-    the online learners with ``population`` individuals and ``generations`` a pair."""
+    the online learners with ``population`` individuals, ``generations`` a pair and the
+    fields ``engine`` of :data:`ONLINE_ENGINE` changed."""
     stream = load_stream(StreamConfig(**LAYOUTS[layout]))
     rows = slice(start, start + pairs + 1)
     perceptions, actions, lines = stream.perceptions[rows], stream.actions[rows], stream.lines[rows]
@@ -73,8 +85,8 @@ def streamed(
             engine.step(memory)
         raw, gains = predicted, torch.ones(pairs - 1, n_p)
     else:
-        engine = dataclasses.replace(ONLINE_ENGINE, population=population)
-        config = engine if learner == "online" else fixed_topology_config(engine)
+        online = dataclasses.replace(ONLINE_ENGINE, **{**(engine or {}), "population": population})
+        config = online if learner == "online" else fixed_topology_config(online)
         model = pb.OnlineWorldModel(n_p, 2, config=config, generations_per_pair=generations, seed=seed)
         raw, gains = torch.empty(pairs - 1, n_p), torch.empty(pairs - 1, n_p)
         for t in range(pairs):
@@ -109,17 +121,31 @@ def quarters(values: torch.Tensor) -> list[float]:
 
 
 def study(
-    layouts: list[str], learners: list[str], seeds: int, start: int, pairs: int, population: int, generations: int
+    layouts: list[str],
+    learners: list[str],
+    seeds: int,
+    start: int,
+    pairs: int,
+    population: int,
+    generations: int,
+    engine: dict[str, Any],
 ) -> dict[str, Any]:
     runs = []
     for layout in layouts:
         for learner in learners:
             for seed in range(seeds):
-                errors = streamed(layout, learner, seed, start, pairs, population, generations)
+                errors = streamed(layout, learner, seed, start, pairs, population, generations, engine)
                 run = {"layout": layout, "learner": learner, "seed": seed, **errors}
                 print(run, flush=True)
                 runs.append(run)
-    settings = {"start": start, "pairs": pairs, "seeds": seeds, "population": population, "generations": generations}
+    settings = {
+        "start": start,
+        "pairs": pairs,
+        "seeds": seeds,
+        "population": population,
+        "generations": generations,
+        "engine": engine,
+    }
     return {"settings": settings, "runs": runs}
 
 
@@ -150,12 +176,26 @@ def report(results: dict[str, Any]) -> tuple[str, dict]:
     header = ["layout", "learner", "seeds", "persistence", "MSE", "/ persistence", "per seed", "seconds"]
     text = (
         f"Prequential one-step MSE at stride 1, {settings['pairs'] - 1} scored pairs from row {settings['start']}; "
-        f"online learners: population {settings['population']}, {settings['generations']} generations a pair\n\n"
+        f"online learners: population {settings['population']}, {settings['generations']} generations a pair"
+        + "".join(f", {field}={value}" for field, value in settings["engine"].items())
+        + "\n\n"
         + markdown_table(header, rows)
         + "\n\nBy quarter of the run (MSE; gain: the mean calibration gain)\n\n"
         + markdown_table(["layout", "learner", "seed", "what", "q1", "q2", "q3", "q4"], quarter_rows)
     )
     return text, {}
+
+
+def engine_field(text: str) -> tuple[str, Any]:
+    """``FIELD=VALUE`` -> ``(FIELD, VALUE)``, the value a Python literal (a number, True)
+    or else the text itself (an enum's name); the field is checked by ``PBGAConfig``."""
+    field, sep, value = text.partition("=")
+    if not sep or not field.isidentifier():
+        raise ValueError(f"--engine takes FIELD=VALUE, got {text!r}")
+    try:
+        return field, ast.literal_eval(value)
+    except (ValueError, SyntaxError):
+        return field, value
 
 
 def main(argv: list[str] | None = None) -> list:
@@ -167,8 +207,18 @@ def main(argv: list[str] | None = None) -> list:
     parser.add_argument("--pairs", type=int, default=1090)
     parser.add_argument("--population", type=int, default=ONLINE_ENGINE.population, help="of the online learners")
     parser.add_argument("--generations", type=int, default=3, help="a pair, of the online learners")
+    parser.add_argument(
+        "--engine", nargs="+", default=[], metavar="FIELD=VALUE", help="ONLINE_ENGINE's fields, changed"
+    )
     args = parse_args(parser, argv, {"seeds": 1, "start": 0, "pairs": 3, "population": 5, "generations": 1})
-    results = study(args.layouts, args.learners, args.seeds, args.start, args.pairs, args.population, args.generations)
+    try:
+        engine = dict(engine_field(text) for text in args.engine)
+        dataclasses.replace(ONLINE_ENGINE, **engine)
+    except (TypeError, ValueError) as error:
+        parser.error(str(error))
+    results = study(
+        args.layouts, args.learners, args.seeds, args.start, args.pairs, args.population, args.generations, engine
+    )
     return publish(args.out, "online_world_model", results, report)
 
 
