@@ -61,10 +61,12 @@ def streamed(
     population: int,
     generations: int,
     engine: dict[str, Any] | None = None,
+    hidden: tuple[int, ...] = (8, 8),
 ) -> dict[str, Any]:
-    """One learner's prequential errors on ``pairs`` pairs of ``layout`` from row ``start``;
-    the online learners with ``population`` individuals, ``generations`` a pair and the
-    fields ``engine`` of :data:`ONLINE_ENGINE` changed."""
+    """One learner's prequential errors on ``pairs`` pairs of ``layout`` from row ``start``,
+    its maximum architecture of ``hidden`` layers; the online learners with ``population``
+    individuals, ``generations`` a pair and the fields ``engine`` of :data:`ONLINE_ENGINE`
+    changed."""
     stream = load_stream(StreamConfig(**LAYOUTS[layout]))
     rows = slice(start, start + pairs + 1)
     perceptions, actions, lines = stream.perceptions[rows], stream.actions[rows], stream.lines[rows]
@@ -74,7 +76,7 @@ def streamed(
     began = time.perf_counter()
     predicted = torch.empty(pairs - 1, n_p)
     if learner == "library_defaults":
-        engine = pb.PBGA(pb.Architecture(n_p + 2, (8, 8), n_p), pb.PBGAConfig(), seed=seed)
+        engine = pb.PBGA(pb.Architecture(n_p + 2, hidden, n_p), pb.PBGAConfig(), seed=seed)
         memory = pb.ShortTermMemory(200, n_p + 2, n_p)
         for t in range(pairs):
             inputs = torch.cat([perceptions[t], actions[t]])[None]
@@ -87,7 +89,7 @@ def streamed(
     else:
         online = dataclasses.replace(ONLINE_ENGINE, **{**(engine or {}), "population": population})
         config = online if learner == "online" else fixed_topology_config(online)
-        model = pb.OnlineWorldModel(n_p, 2, config=config, generations_per_pair=generations, seed=seed)
+        model = pb.OnlineWorldModel(n_p, 2, hidden=hidden, config=config, generations_per_pair=generations, seed=seed)
         raw, gains = torch.empty(pairs - 1, n_p), torch.empty(pairs - 1, n_p)
         for t in range(pairs):
             model.observe(perceptions[t], actions[t])
@@ -129,12 +131,13 @@ def study(
     population: int,
     generations: int,
     engine: dict[str, Any],
+    hidden: tuple[int, ...],
 ) -> dict[str, Any]:
     runs = []
     for layout in layouts:
         for learner in learners:
             for seed in range(seeds):
-                errors = streamed(layout, learner, seed, start, pairs, population, generations, engine)
+                errors = streamed(layout, learner, seed, start, pairs, population, generations, engine, hidden)
                 run = {"layout": layout, "learner": learner, "seed": seed, **errors}
                 print(run, flush=True)
                 runs.append(run)
@@ -145,6 +148,7 @@ def study(
         "population": population,
         "generations": generations,
         "engine": engine,
+        "hidden": list(hidden),
     }
     return {"settings": settings, "runs": runs}
 
@@ -176,6 +180,7 @@ def report(results: dict[str, Any]) -> tuple[str, dict]:
     header = ["layout", "learner", "seeds", "persistence", "MSE", "/ persistence", "per seed", "seconds"]
     text = (
         f"Prequential one-step MSE at stride 1, {settings['pairs'] - 1} scored pairs from row {settings['start']}; "
+        f"hidden layers {tuple(settings['hidden'])}; "
         f"online learners: population {settings['population']}, {settings['generations']} generations a pair"
         + "".join(f", {field}={value}" for field, value in settings["engine"].items())
         + "\n\n"
@@ -207,6 +212,7 @@ def main(argv: list[str] | None = None) -> list:
     parser.add_argument("--pairs", type=int, default=1090)
     parser.add_argument("--population", type=int, default=ONLINE_ENGINE.population, help="of the online learners")
     parser.add_argument("--generations", type=int, default=3, help="a pair, of the online learners")
+    parser.add_argument("--hidden", type=int, nargs="+", default=[8, 8], help="widths of the hidden layers")
     parser.add_argument(
         "--engine", nargs="+", default=[], metavar="FIELD=VALUE", help="ONLINE_ENGINE's fields, changed"
     )
@@ -217,7 +223,15 @@ def main(argv: list[str] | None = None) -> list:
     except (TypeError, ValueError) as error:
         parser.error(str(error))
     results = study(
-        args.layouts, args.learners, args.seeds, args.start, args.pairs, args.population, args.generations, engine
+        args.layouts,
+        args.learners,
+        args.seeds,
+        args.start,
+        args.pairs,
+        args.population,
+        args.generations,
+        engine,
+        tuple(args.hidden),
     )
     return publish(args.out, "online_world_model", results, report)
 
