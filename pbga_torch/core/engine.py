@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import weakref
 from collections.abc import Callable, Mapping
 from typing import Any
 
@@ -16,7 +17,7 @@ from pbga_torch.core.genome import Architecture, Population
 from pbga_torch.core.memory import ShortTermMemory
 from pbga_torch.core.refinement import AdamState, Inheritance, Refined, refine, refined_rows, screened_rows
 from pbga_torch.core.scaling import MemoryScaling, ScaledModel, Scaling
-from pbga_torch.core.stats import GenerationStats, generation_stats
+from pbga_torch.core.stats import GenerationStats
 from pbga_torch.core.variation import reproduce
 from pbga_torch.core.world_model import WorldModel
 
@@ -105,6 +106,28 @@ class PBGA:
         #: the pairs of the memory last prepared (:meth:`_prepared`), kept while its
         #: revision does not move.
         self._prepared_pairs: _PreparedPairs | None = None
+        #: the statistics handed out (:meth:`stats`) whose summaries are not all computed
+        #: yet, and that someone still holds: settled before the next step or load.
+        self._unsettled: weakref.WeakSet[GenerationStats] = weakref.WeakSet()
+
+    def __getstate__(self) -> dict[str, Any]:
+        """The engine's attributes for pickling and copying, without the weak references
+        to the statistics it handed out (they do not pickle), which it settles first."""
+        self._settle_stats()
+        state = self.__dict__.copy()
+        del state["_unsettled"]
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._unsettled = weakref.WeakSet()
+
+    def _settle_stats(self) -> None:
+        """Compute the summaries of the statistics handed out and still held, so that they
+        let go of this generation's tensors before it is replaced."""
+        for stats in list(self._unsettled):
+            stats.settle()
+        self._unsettled.clear()
 
     def step(self, fitness: Fitness) -> GenerationStats:
         """One generation: breed (after the first step), then evaluate.
@@ -113,6 +136,7 @@ class PBGA:
             fitness: a :class:`ShortTermMemory` (errors are the MSE over it) or a callable
                 ``fitness(phenotype, output_patterns) -> errors [P, n_outputs]``.
         """
+        self._settle_stats()
         generator_state = self.generator.get_state()
         adam = None
         try:
@@ -403,10 +427,13 @@ class PBGA:
             raise ValueError("the short-term memory is empty: add action-perception pairs before stepping")
 
     def stats(self) -> GenerationStats:
-        """Summary of the current population and errors."""
+        """Summary of the current population and errors, each computed when it is first
+        read (:class:`GenerationStats`)."""
         if self.errors is None:
             raise RuntimeError("stats() needs errors: call step() first")
-        return generation_stats(self.population, self.errors, self.generation, self.config.mutation_scale)
+        stats = GenerationStats(self.population, self.errors, self.generation, self.config.mutation_scale)
+        self._unsettled.add(stats)
+        return stats
 
     def world_model(self) -> WorldModel | ScaledModel:
         """The assembled multi-module model: after a step on a memory, of :attr:`best`
@@ -477,6 +504,7 @@ class PBGA:
                 that differs.
         """
         self._check_state(state, strict)
+        self._settle_stats()
         dtype = self.config.torch_dtype
         scales = state.get("mutation_scales")
         population = Population(

@@ -168,8 +168,7 @@ class Population:
 
     def pattern_codes(self) -> torch.Tensor:
         """Output pattern as an integer, bit k set when output k is modelled: ``[P]`` long."""
-        bits = 2 ** torch.arange(self.arch.n_outputs, device=self.device)
-        return (self.output_patterns().long() * bits).sum(1)
+        return pattern_codes(self.output_patterns())
 
     def __getitem__(self, idx: slice | torch.Tensor) -> Population:
         """The individuals at ``idx`` (a slice, which gives views, or ``[K]`` long)."""
@@ -183,6 +182,13 @@ class Population:
     def with_genes(self, genes: torch.Tensor) -> Population:
         """The same individuals (promoters, mutation scales) with other ``genes [P, n_genes]``."""
         return Population(self.arch, self.promoters, genes, self.mutation_scales)
+
+
+def pattern_codes(output_patterns: torch.Tensor) -> torch.Tensor:
+    """``output_patterns [P, n_outputs]`` bool as integers, bit k set when output k is
+    modelled: ``[P]`` long."""
+    bits = 2 ** torch.arange(output_patterns.shape[1], device=output_patterns.device)
+    return (output_patterns.long() * bits).sum(1)
 
 
 def pattern_name(code: int, n_outputs: int) -> str:
