@@ -197,7 +197,7 @@ class PBGA:
         held_out = self.validation_pairs(fitness)
         choice = errors if held_out is None else memory_errors(learned, *held_out, self.config.eval_budget_bytes)
         rows = _ranked(choice, learned.output_patterns()).argmin(0)
-        candidates, candidate_errors = learned[rows], choice[rows]
+        candidates, candidate_errors = learned[rows], choice.index_select(0, rows)
         if self.best is None:
             return candidates, candidate_errors
         if fitness is self.memory and fitness.revision == self._best_revision:
@@ -212,7 +212,7 @@ class PBGA:
         )
         pool_errors = torch.cat([previous, candidate_errors])
         rows = _ranked(pool_errors, pool.output_patterns()).argmin(0)
-        return pool[rows], pool_errors[rows]
+        return pool[rows], pool_errors.index_select(0, rows)
 
     def memory_scaling(self, memory: ShortTermMemory) -> MemoryScaling | None:
         """The scaling of ``memory``'s pairs with ``PBGAConfig.scaling="memory"``, else None."""

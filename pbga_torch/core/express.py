@@ -38,7 +38,7 @@ class Phenotype:
             gain = unit[..., -1:]
             weight = unit[..., :-2] * gain
             if layer > 0:  # weights from the previous layer's unexpressed units count for nothing
-                upstream = layout.layer_promoters(population.promoters, layer - 1).to(unit.dtype)  # [P, fan_in]
+                upstream = layout.layer_promoters(population.promoters, layer - 1)  # [P, fan_in] bool, as 0 and 1
                 weight.mul_(upstream[:, None, :])
             self.weights.append(weight)
             self.biases.append(unit[..., -2:-1] * gain)

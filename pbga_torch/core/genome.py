@@ -172,6 +172,10 @@ class Population:
 
     def __getitem__(self, idx: slice | torch.Tensor) -> Population:
         """The individuals at ``idx`` (a slice, which gives views, or ``[K]`` long)."""
+        if isinstance(idx, torch.Tensor) and idx.dtype == torch.long:
+            # index_select rather than indexing: the same rows, faster on the CPU
+            scales = None if self.mutation_scales is None else self.mutation_scales.index_select(0, idx)
+            return Population(self.arch, self.promoters.index_select(0, idx), self.genes.index_select(0, idx), scales)
         scales = None if self.mutation_scales is None else self.mutation_scales[idx]
         return Population(self.arch, self.promoters[idx], self.genes[idx], scales)
 
