@@ -3,6 +3,7 @@ loop and a plain batched forward pass of the same shapes, measured in the same r
 
     python -m benchmarks.generation_speed                  # P = 100 .. 100 000 -> benchmarks/results/generation_speed/
     python -m benchmarks.generation_speed --sizes 100 1000 --repeats 20
+    python -m benchmarks.generation_speed --sizes 1000 --repeats 200 --clock thread
 
 Architecture 6-8-8-4, a short-term memory of 200 pairs. Each population size runs in a
 fresh subprocess so that its peak resident memory (ru_maxrss above the interpreter with
@@ -10,7 +11,10 @@ torch loaded, taken after three engine steps and before the baselines run) is it
 The generation is evolution alone (``refinement_steps=0``), which the loop and the forward
 pass match; the default generation, with ``PBGAConfig``'s 30 refinement steps on the
 elites, is timed beside it. Ratios: generation / plain forward (the aim is <= 1.5 at
-P = 1 000) and naive loop / generation (the aim is >= 30). Prints the table row by row,
+P = 1 000) and naive loop / generation (the aim is >= 30). ``--clock wall`` (the default)
+times with ``time.perf_counter``; ``--clock thread`` with ``time.thread_time``, the CPU
+time of the timing thread, so that waiting for a core on a loaded machine does not count
+(the naive loop is timed on the same clock). Prints the table row by row,
 and writes it (``generation_speed.md``) and the rows (``generation_speed.json``) into
 ``--out``, each with its provenance (:mod:`benchmarks.report`).
 """
@@ -39,10 +43,15 @@ from pbga_torch.core.variation import reproduce
 ARCH = pb.Architecture(n_inputs=6, hidden=(8, 8), n_outputs=4)
 MEMORY = 200
 NAIVE_BUDGET_S = 60.0  # the naive loop runs only where one generation is estimated below this
+#: ``--clock``: what the times are measured on
+CLOCKS: dict[str, Callable[[], float]] = {"wall": time.perf_counter, "thread": time.thread_time}
 
 
-def median_times(functions: dict[str, Callable[[], object]], repeats: int) -> dict[str, float]:
-    """Median wall time in ms of each function over ``repeats`` rounds, after a warm-up.
+def median_times(
+    functions: dict[str, Callable[[], object]], repeats: int, clock: Callable[[], float] = time.perf_counter
+) -> dict[str, float]:
+    """Median time in ms on ``clock`` (seconds) of each function over ``repeats`` rounds,
+    after a warm-up.
 
     The functions run interleaved, one call each per round, so that a slow spell of the
     machine hits all of them alike and their ratios stay meaningful.
@@ -52,9 +61,9 @@ def median_times(functions: dict[str, Callable[[], object]], repeats: int) -> di
         fn()
     for _ in range(repeats):
         for name, fn in functions.items():
-            start = time.perf_counter()
+            start = clock()
             fn()
-            times[name].append(1e3 * (time.perf_counter() - start))
+            times[name].append(1e3 * (clock() - start))
     return {name: sorted(t)[len(t) // 2] for name, t in times.items()}
 
 
@@ -103,7 +112,7 @@ def naive_generation(
     torch.stack(children)
 
 
-def measure(size: int, repeats: int) -> dict:
+def measure(size: int, repeats: int, clock: str = "wall") -> dict:
     base_rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     generator = torch.Generator().manual_seed(0)
     x = torch.rand(MEMORY, ARCH.n_inputs, generator=generator)
@@ -146,14 +155,15 @@ def measure(size: int, repeats: int) -> dict:
             "plain_forward_ms": lambda: plain_forward(dense_w, dense_b, x),
         },
         repeats,
+        CLOCKS[clock],
     )
     # Estimate the naive loop from 20 individuals before running it whole.
     small = engine.population[:20]
-    estimate_ms = median_times({"naive": lambda: naive_generation(small, x, y, config, generator)}, 1)["naive"]
+    naive = {"naive": lambda: naive_generation(small, x, y, config, generator)}
+    estimate_ms = median_times(naive, 1, CLOCKS[clock])["naive"]
+    naive = {"naive": lambda: naive_generation(engine.population, x, y, config, generator)}
     row["naive_ms"] = (
-        median_times({"naive": lambda: naive_generation(engine.population, x, y, config, generator)}, 1)["naive"]
-        if estimate_ms * size / 20 < 1e3 * NAIVE_BUDGET_S
-        else None
+        median_times(naive, 1, CLOCKS[clock])["naive"] if estimate_ms * size / 20 < 1e3 * NAIVE_BUDGET_S else None
     )
     row["peak_rss_mib"] = engine_peak_mib
     return row
@@ -182,14 +192,16 @@ def main(argv: list[str] | None = None) -> list[Path]:
     parser = results_parser(__doc__, "generation_speed", threads=None)
     parser.add_argument("--sizes", type=int, nargs="+", default=[100, 1_000, 10_000, 100_000])
     parser.add_argument("--repeats", type=int, default=15)
+    parser.add_argument("--clock", choices=tuple(CLOCKS), default="wall", help="wall time or the thread's CPU time")
     parser.add_argument("--single", type=int, help=argparse.SUPPRESS)
     args = parse_args(parser, argv, {"repeats": 1})
     if args.single is not None:
-        print(json.dumps(measure(args.single, args.repeats)))
+        print(json.dumps(measure(args.single, args.repeats, args.clock)))
         return []
     title = (
         f"# {processor()}, {torch.get_num_threads()} torch threads, torch {torch.__version__}, "
-        f"architecture {ARCH}, memory {MEMORY} pairs, median of {args.repeats} interleaved rounds"
+        f"architecture {ARCH}, memory {MEMORY} pairs, median of {args.repeats} interleaved rounds "
+        f"on the {args.clock} clock"
     )
     print(title + "\n\n" + HEADER, flush=True)
     rows = []
@@ -197,12 +209,16 @@ def main(argv: list[str] | None = None) -> list[Path]:
     for size in args.sizes:
         command = [sys.executable, "-m", "benchmarks.generation_speed", "--single", str(size)]
         out = subprocess.run(
-            [*command, "--repeats", str(args.repeats)], check=True, capture_output=True, text=True, cwd=root
+            [*command, "--repeats", str(args.repeats), "--clock", args.clock],
+            check=True,
+            capture_output=True,
+            text=True,
+            cwd=root,
         ).stdout
         rows.append(json.loads(out))
         print(table_row(rows[-1]), flush=True)
     text = "\n".join([title, "", HEADER, *map(table_row, rows)]) + "\n"
-    data = {"architecture": str(ARCH), "memory": MEMORY, "repeats": args.repeats, "rows": rows}
+    data = {"architecture": str(ARCH), "memory": MEMORY, "repeats": args.repeats, "clock": args.clock, "rows": rows}
     return write_results(args.out, "generation_speed", text, data, {})
 
 
