@@ -53,6 +53,7 @@ def test_stats_read_after_later_steps_or_a_load_are_those_of_their_step():
     engine = pb.PBGA(ARCH, pb.PBGAConfig(population=50, refinement_steps=2), seed=3)
     twin = pb.PBGA(ARCH, pb.PBGAConfig(population=50, refinement_steps=2), seed=3)
     late = [engine.step(memory) for _ in range(3)]
+    assert [stats._errors is None for stats in late] == [True, True, False]  # settled by the next step
     saved = engine.state_dict()
     held = engine.step(memory)
     engine.load_state_dict(saved)
