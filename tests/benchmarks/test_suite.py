@@ -282,15 +282,18 @@ class SlowLearner:
 
 
 def test_a_stream_budgeted_in_time_gives_every_learner_the_same_learning_time():
+    """On the CPU clock, so that other work on the machine changes nothing (the wall clock
+    counts the same way: the next test)."""
     task = dataclasses.replace(tiny_stream(), seconds_per_pair=0.004, predict_change=False)
     results = {}
     for seconds in (0.001, 0.01):  # a plain generation, and one ten times as dear
-        peer = peers.Peer(SlowLearner(seconds, task.arch.n_outputs), anytime=True)
-        results[seconds] = (measure.run_stream(task, peer, lambda point: None)["curve"][-1], peer.learner.learns)
+        peer = peers.Peer(SlowLearner(seconds, task.arch.n_outputs, time.thread_time), anytime=True)
+        last = measure.run_stream(task, peer, lambda point: None, measure.TimeKind.cpu)["curve"][-1]
+        results[seconds] = (last, peer.learner.learns)
     for seconds, (last, learns) in results.items():
         assert last["learns"] == learns
-        # The last call may overrun the budget (by more than its own time on a busy machine).
-        assert 30 * 0.004 <= last["seconds"] <= 30 * 0.004 + seconds + 0.05
+        # The last call may overrun the budget by its own time.
+        assert 30 * 0.004 <= last["cpu_seconds"] <= 30 * 0.004 + seconds + 0.01
     assert results[0.001][1] >= 3 * results[0.01][1]  # the dear learner makes fewer calls
     # Budgeted in generations, each learner calls learn once a pair, whatever it costs.
     untimed = dataclasses.replace(task, seconds_per_pair=None)
