@@ -11,11 +11,13 @@ outputs of MSE / variance) at the budget.
   fields, instrumented: the learning time of each part of a generation (breeding,
   evaluation, refinement, keeping the best), and for each output's best at the end its
   expressed hidden units, the outputs it expresses, the Adam steps since its state was
-  last fresh (its contiguous descent), and how often an offspring took the place of the
-  refined elite as its output's best after a refinement.
+  last fresh (its contiguous descent) and those of its lineage, and how often an offspring
+  took the place of the refined elite as its output's best after a refinement;
+  ``--adam-from-parents`` gives every offspring its first parent's Adam state instead of
+  a fresh one.
 - ``refine``: the multi-start in PBGA's genome and refinement (:class:`RefinedStarts`).
 - ``multistart``: the suite's :class:`~benchmarks.suite.peers.MultiStartAdam` (K
-  networks a output), optionally with Adam's state cleared every ``--reset-every`` steps
+  networks an output), optionally with Adam's state cleared every ``--reset-every`` steps
   (as PBGA's refined set starts over), PBGA's initial weights (``--init-scale``: uniform
   in that range instead of 1/sqrt(fan-in)) or smaller hidden layers (``--hidden``).
 
@@ -28,6 +30,7 @@ from __future__ import annotations
 import statistics
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 import torch
@@ -41,7 +44,7 @@ from pbga_torch import baselines
 from pbga_torch.core.config import PBGAConfig
 from pbga_torch.core.engine import PBGA
 from pbga_torch.core.genome import Architecture, Population
-from pbga_torch.core.refinement import refine
+from pbga_torch.core.refinement import AdamState, refine
 from pbga_torch.core.world_model import WorldModel
 from pbga_torch.tasks.settings import flush_denormals
 
@@ -62,8 +65,9 @@ class TimedEngine:
             was its best after refinement; ``generations``: refinements counted.
     """
 
-    def __init__(self, engine: PBGA) -> None:
-        self.engine, self.kept = engine, 0
+    def __init__(self, engine: PBGA, adam_from_parents: bool = False) -> None:
+        self.engine, self.kept, self.adam_from_parents = engine, 0, adam_from_parents
+        self.rows: torch.Tensor | None = None
         self.seconds = dict.fromkeys(PARTS, 0.0)
         self.refined, self.fresh, self.generations = [], [], 0
         self.overtaken = [0] * engine.arch.n_outputs
@@ -77,7 +81,8 @@ class TimedEngine:
 
     def _reproduced(self, population: Any, parents: torch.Tensor, *args: Any) -> Any:
         kept = args[-1]
-        self.lineage = torch.cat([self.lineage[kept], self.lineage[parents[:, 0]]])
+        self.rows = torch.cat([kept, parents[:, 0]])
+        self.lineage = self.lineage[self.rows]
         return self._reproduce(population, parents, *args)
 
     def close(self) -> None:
@@ -91,6 +96,9 @@ class TimedEngine:
             self.seconds[name] += time.thread_time() - start
             if name == "_breed":
                 self.kept = len(result[1])
+                adam = self.engine.adam
+                if self.adam_from_parents and adam is not None:
+                    self.engine.adam = ParentsAdam(adam.first, adam.second, adam.steps, self.rows)
             elif name == "refine":
                 self._count(args[3] if len(args) > 3 else kwargs.get("adam"), result)
             return result
@@ -135,6 +143,17 @@ class TimedEngine:
             "best_contiguous_steps": steps,
             "best_lineage_steps": lineage,
         }
+
+
+@dataclass(frozen=True)
+class ParentsAdam(AdamState):
+    """Adam's state whose next generation's rows (:meth:`carried`) are those of each
+    row's elite or first parent, ``rows [P]``, instead of fresh states for the offspring."""
+
+    rows: torch.Tensor | None = None
+
+    def carried(self, kept: torch.Tensor, size: int) -> AdamState:
+        return AdamState(self.first[self.rows], self.second[self.rows], self.steps[self.rows])
 
 
 class ResetMultiStart(MultiStartAdam):
@@ -206,7 +225,7 @@ def run(args: Any) -> dict[str, Any]:
             timer = None
             if args.arm == "pbga":
                 engine = PBGA(task.arch, PBGAConfig(population=args.population, **changes), seed=seed)
-                timer = TimedEngine(engine)
+                timer = TimedEngine(engine, args.adam_from_parents)
                 peer = Peer(baselines.EvolvedLearner(engine, 1), anytime=True)
             elif args.arm == "refine":
                 generator = torch.Generator().manual_seed(seed)
@@ -278,6 +297,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--budget", type=float, default=5.0, help="CPU seconds of learning a run")
     parser.add_argument("--population", type=int, default=200)
     parser.add_argument("--set", nargs="*", default=[], help="pbga: PBGAConfig fields, FIELD=VALUE")
+    parser.add_argument(
+        "--adam-from-parents", action="store_true", help="pbga: offspring take their first parent's Adam state"
+    )
     parser.add_argument("--starts", type=int, default=8, help="multistart, refine: K")
     parser.add_argument("--rate", type=float, default=0.12612548678037216, help="multistart, refine: Adam's step size")
     parser.add_argument("--reset-every", type=int, default=0, help="multistart: clear Adam's state every N steps")

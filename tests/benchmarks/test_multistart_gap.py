@@ -50,3 +50,12 @@ def test_the_refined_starts_express_one_output_each_and_the_hidden_units_asked_f
     learner.learn(memory)
     assert int(learner.state.steps.max()) == multistart_gap.REFINE_STEPS
     assert learner.predict(task.test_inputs).shape == task.test_targets.shape
+
+
+def test_offspring_that_take_their_parents_adam_state_descend_as_long_as_their_lineage(tmp_path):
+    argv = [*TINY, "--arm", "pbga", "--set", "refined=population", "refinement_steps=3", "--adam-from-parents"]
+    multistart_gap.main([*argv, "--out", str(tmp_path), "--budget", "0.3"])
+    (run,) = json.loads((tmp_path / "pbga.json").read_text())["runs"]
+    # fresh states in the first generation only: its 8 individuals
+    assert run["learns"] > 2 and round(run["fresh_mean"] * run["generations"]) == 8
+    assert run["best_contiguous_steps"] == run["best_lineage_steps"] == [3.0 * run["learns"]] * 2
