@@ -58,4 +58,7 @@ def test_offspring_that_take_their_parents_adam_state_descend_as_long_as_their_l
     (run,) = json.loads((tmp_path / "pbga.json").read_text())["runs"]
     # fresh states in the first generation only: its 8 individuals
     assert run["learns"] > 2 and round(run["fresh_mean"] * run["generations"]) == 8
-    assert run["best_contiguous_steps"] == run["best_lineage_steps"] == [3.0 * run["learns"]] * 2
+    # an output's best is None where it is a best so far from an earlier generation, not
+    # in the last population; every one in it descended unbroken since the first
+    assert run["best_contiguous_steps"] == run["best_lineage_steps"]
+    assert all(steps in (None, 3.0 * run["learns"]) for steps in run["best_lineage_steps"])
