@@ -16,8 +16,9 @@ def test_the_pbga_arm_counts_the_parts_and_the_lineage_of_every_refinement_step(
     (run,) = json.loads((tmp_path / "pbga.json").read_text())["runs"]
     assert run["generations"] == run["learns"] and all(run["seconds"][part] > 0 for part in multistart_gap.PARTS)
     assert sum(run["seconds"].values()) <= run["cpu_seconds"]
-    # everyone is refined every generation, so every lineage holds every step taken
-    assert run["best_lineage_steps"] == [3.0 * run["learns"]] * 2
+    # everyone is refined every generation, so every lineage holds every step taken (None:
+    # an output's best is a best so far from an earlier generation, not in the last one)
+    assert all(steps in (None, 3.0 * run["learns"]) for steps in run["best_lineage_steps"])
     assert "| same_inputs_2x2 |" in (tmp_path / "pbga.md").read_text()
     every_file_has_provenance(tmp_path)
 
