@@ -34,10 +34,9 @@ from dataclasses import dataclass
 from typing import Any
 
 import torch
-import yaml
 
 import pbga_torch.core.engine as engine_module
-from benchmarks.report import markdown_table, parse_args, publish, results_parser
+from benchmarks.report import field_assignment, markdown_table, parse_args, publish, results_parser
 from benchmarks.suite import measure, tasks
 from benchmarks.suite.peers import MultiStartAdam, Peer
 from pbga_torch import baselines
@@ -217,7 +216,7 @@ def run(args: Any) -> dict[str, Any]:
     """Every task and seed of the arm."""
     torch.set_flush_denormal(True)
     flush_denormals()
-    changes = {k: yaml.safe_load(v) for k, v in (item.split("=", 1) for item in args.set)}
+    changes = args.changes
     runs = []
     for name in args.tasks:
         task = tasks.build(tasks.load_task_settings(name))
@@ -296,7 +295,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--seeds", nargs="+", type=int, default=[1, 2, 3])
     parser.add_argument("--budget", type=float, default=5.0, help="CPU seconds of learning a run")
     parser.add_argument("--population", type=int, default=200)
-    parser.add_argument("--set", nargs="*", default=[], help="pbga: PBGAConfig fields, FIELD=VALUE")
+    parser.add_argument(
+        "--set", nargs="*", default=[], help="pbga: PBGAConfig fields, FIELD=VALUE (a Python literal or a name)"
+    )
     parser.add_argument(
         "--adam-from-parents", action="store_true", help="pbga: offspring take their first parent's Adam state"
     )
@@ -306,6 +307,10 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--init-scale", type=float, default=None, help="multistart, refine: uniform initial weights")
     parser.add_argument("--hidden", type=int, nargs="+", default=None, help="multistart, refine: hidden widths")
     args = parse_args(parser, argv)
+    try:
+        args.changes = dict(field_assignment(item, "--set") for item in args.set)
+    except ValueError as error:
+        parser.error(str(error))
     publish(args.out, args.name or args.arm, run(args), report)
 
 

@@ -24,7 +24,6 @@ change and the mean calibration gain.
 
 from __future__ import annotations
 
-import ast
 import dataclasses
 import time
 from typing import Any
@@ -32,7 +31,7 @@ from typing import Any
 import torch
 
 import pbga_torch as pb
-from benchmarks.report import markdown_table, mean_ci, parse_args, publish, results_parser
+from benchmarks.report import field_assignment, markdown_table, mean_ci, parse_args, publish, results_parser
 from pbga_torch.baselines import fixed_topology_config
 from pbga_torch.core.online import ONLINE_ENGINE
 from pbga_torch.core.world_model import changed
@@ -191,18 +190,6 @@ def report(results: dict[str, Any]) -> tuple[str, dict]:
     return text, {}
 
 
-def engine_field(text: str) -> tuple[str, Any]:
-    """``FIELD=VALUE`` -> ``(FIELD, VALUE)``, the value a Python literal (a number, True)
-    or else the text itself (an enum's name); the field is checked by ``PBGAConfig``."""
-    field, sep, value = text.partition("=")
-    if not sep or not field.isidentifier():
-        raise ValueError(f"--engine takes FIELD=VALUE, got {text!r}")
-    try:
-        return field, ast.literal_eval(value)
-    except (ValueError, SyntaxError):
-        return field, value
-
-
 def main(argv: list[str] | None = None) -> list:
     parser = results_parser(__doc__, "online_world_model")
     parser.add_argument("--layouts", nargs="+", choices=list(LAYOUTS), default=list(LAYOUTS))
@@ -218,7 +205,7 @@ def main(argv: list[str] | None = None) -> list:
     )
     args = parse_args(parser, argv, {"seeds": 1, "start": 0, "pairs": 3, "population": 5, "generations": 1})
     try:
-        engine = dict(engine_field(text) for text in args.engine)
+        engine = dict(field_assignment(text, "--engine") for text in args.engine)
         dataclasses.replace(ONLINE_ENGINE, **engine)
     except (TypeError, ValueError) as error:
         parser.error(str(error))

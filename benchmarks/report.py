@@ -16,6 +16,7 @@ gathers what the jobs of a Hydra multirun wrote for a command to aggregate.
 from __future__ import annotations
 
 import argparse
+import ast
 import datetime
 import json
 import math
@@ -219,6 +220,23 @@ def parse_args(
     if has_threads:
         torch.set_num_threads(args.threads)
     return args
+
+
+def field_assignment(text: str, option: str) -> tuple[str, Any]:
+    """``FIELD=VALUE`` (an item of the command's ``option``) -> ``(FIELD, VALUE)``, the
+    value a Python literal (a number, True) or else the text itself (an enum's name); the
+    field is for the caller's config to check.
+
+    Raises:
+        ValueError: naming ``option`` when ``text`` is not ``FIELD=VALUE``.
+    """
+    field, sep, value = text.partition("=")
+    if not sep or not field.isidentifier():
+        raise ValueError(f"{option} takes FIELD=VALUE, got {text!r}")
+    try:
+        return field, ast.literal_eval(value)
+    except (ValueError, SyntaxError):
+        return field, value
 
 
 def check_minimums(settings: object, minimums: dict[str, int]) -> None:

@@ -20,6 +20,7 @@ fitted out of sample.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import torch
 
@@ -52,6 +53,28 @@ class ChangeCalibration:
         """Gains of 0 on ``n_outputs`` outputs, sums on ``device`` in ``dtype``."""
         zeros = torch.zeros(n_outputs, device=device, dtype=dtype)
         return cls(decay, zeros, zeros.clone())
+
+    def state_dict(self) -> dict[str, Any]:
+        """The calibration as plain values and copies of its sums (for ``torch.save``)."""
+        return {
+            "decay": self.decay,
+            "predicted_by_came": self.predicted_by_came.clone(),
+            "predicted_squared": self.predicted_squared.clone(),
+        }
+
+    @classmethod
+    def from_state(cls, state: dict[str, Any], like: torch.Tensor) -> ChangeCalibration:
+        """The calibration of :meth:`state_dict` ``state``, its sums copied to the device
+        and dtype of ``like``.
+
+        Raises:
+            ValueError: when the state's decay is not in (0, 1].
+        """
+        return cls(
+            float(state["decay"]),
+            state["predicted_by_came"].clone().to(like),
+            state["predicted_squared"].clone().to(like),
+        )
 
     @property
     def gain(self) -> torch.Tensor:

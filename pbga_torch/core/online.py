@@ -19,7 +19,6 @@ A learner that evolves on its own schedule and fitness, as the MDB's world model
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Sequence
 from typing import Any
 
@@ -205,12 +204,7 @@ class OnlineWorldModel:
         return {
             "engine": self.engine.state_dict(),
             "memory": self.memory.state_dict(),
-            "calibration": None
-            if self.calibration is None
-            else {
-                k: v.clone() if isinstance(v, torch.Tensor) else v
-                for k, v in dataclasses.asdict(self.calibration).items()
-            },
+            "calibration": None if self.calibration is None else self.calibration.state_dict(),
             "previous": None if self._previous is None else self._previous.clone(),
         }
 
@@ -226,8 +220,9 @@ class OnlineWorldModel:
                 f"{type(self).__name__}: the state was saved {'with' if self.calibration is None else 'without'} "
                 f"a calibration, this model is built {'without' if self.calibration is None else 'with'} one"
             )
-        calibration = None if state["calibration"] is None else ChangeCalibration(**state["calibration"])
         mine = self.memory
+        saved = state["calibration"]
+        calibration = None if saved is None else ChangeCalibration.from_state(saved, mine.targets)
         memory = ShortTermMemory(
             mine.capacity, mine.n_inputs, mine.n_outputs, mine.policy, mine.inputs.device, mine.inputs.dtype
         )
@@ -235,11 +230,7 @@ class OnlineWorldModel:
         self.engine.load_state_dict(state["engine"])
         self.memory = self.engine.memory = memory
         if calibration is not None:
-            self.calibration = ChangeCalibration(
-                calibration.decay,
-                calibration.predicted_by_came.clone().to(self.memory.targets),
-                calibration.predicted_squared.clone().to(self.memory.targets),
-            )
+            self.calibration = calibration
         self._previous = None if state["previous"] is None else state["previous"].clone()
         self._assembled_at = -1
 

@@ -177,13 +177,7 @@ class MDB:
         calibration = self.online_world_model.calibration
         return {
             "world_models": self.world_models.state_dict(),
-            "world_model_calibration": None
-            if calibration is None
-            else {
-                "decay": calibration.decay,
-                "predicted_by_came": calibration.predicted_by_came.clone(),
-                "predicted_squared": calibration.predicted_squared.clone(),
-            },
+            "world_model_calibration": None if calibration is None else calibration.state_dict(),
             "internal_models": self.internal_models.state_dict(),
             "strategies": self.strategies.state_dict(),
             "event_models": {str(e): engine.state_dict() for e, engine in self.event_models.items()},
@@ -254,12 +248,7 @@ class MDB:
                 raise ValueError(f"the saved {event} models do not fit this brain: {error}") from error
         self.world_models.memory, self.internal_models.memory = self.memory, self.satisfaction_memory
         if calibration is not None:
-            sums = self.memory.targets
-            self.online_world_model.calibration = ChangeCalibration(
-                float(calibration["decay"]),
-                calibration["predicted_by_came"].clone().to(sums),
-                calibration["predicted_squared"].clone().to(sums),
-            )
+            self.online_world_model.calibration = ChangeCalibration.from_state(calibration, self.memory.targets)
         self.generator.set_state(state["generator"])
         individual = state["strategy"]
         self.strategy = None if individual is None else Strategy(self.strategies.population, individual)
